@@ -1,0 +1,169 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The ``brightvo`` command: work on bags and trajectories without ROS.
+
+Subcommands register themselves in ``COMMANDS``; each gets its own argparse parser. One handler
+at the top turns a BrightVOError into a single clear line and exit status 2.
+"""
+
+import argparse
+import json
+import logging
+import math
+import sys
+
+from brightvo_core import __version__
+from brightvo_core.errors import BrightVOError
+import numpy as np
+
+LOG = logging.getLogger('brightvo')
+EXIT_USER_ERROR = 2
+
+
+def _json_safe(value):
+    """JSON has no NaN: undefined figures become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _detect_format(path):
+    from brightvo_core.evaluation.trajectory import _data_lines
+
+    for _, fields in _data_lines(path):
+        return 'tum' if len(fields) == 8 else 'kitti'
+    return 'kitti'
+
+
+def _read(path, fmt, times):
+    from brightvo_core.evaluation.trajectory import read_kitti, read_tum
+
+    fmt = _detect_format(path) if fmt == 'auto' else fmt
+    if fmt == 'tum':
+        if times:
+            raise BrightVOError(f'{times}: a times file only goes with a KITTI pose file')
+        return read_tum(path)
+    return read_kitti(path, times)
+
+
+def cmd_evaluate(args):
+    from brightvo_core.config import EvaluationConfig
+    from brightvo_core.evaluation.report import evaluate, format_table
+
+    config = EvaluationConfig(alignment=args.align, rpe_delta=args.rpe_delta,
+                              rpe_unit=args.rpe_unit, max_time_difference_s=args.max_dt)
+    config.validate()
+    est = _read(args.est, args.format, args.est_times)
+    ref = _read(args.gt, args.format, args.gt_times)
+    summary = evaluate(est, ref, config)
+    if args.plot:
+        _plot(est, ref, config, args)
+    if args.json:
+        print(json.dumps({k: _json_safe(v) for k, v in summary.items()}, sort_keys=True))
+    else:
+        print(f'{args.est} vs {args.gt}')
+        print(format_table(summary))
+        if args.plot:
+            print(f'plot: {args.plot}')
+    return 0
+
+
+def _plot(est, ref, config, args):
+    from brightvo_core.evaluation.association import associate
+    from brightvo_core.evaluation.metrics import AbsoluteTrajectoryError
+    from brightvo_core.evaluation.plots import plot_top_view
+
+    est_m, ref_m = associate(est, ref, round(config.max_time_difference_s * 1e9))
+    ate = AbsoluteTrajectoryError(config.alignment).compute(est_m, ref_m)
+    aligned = est_m.transformed(np.array(ate.details['T_ref_est']), scale=ate.details['scale'])
+    plot_top_view(aligned, ref_m, ate.errors, args.plot,
+                  f'ATE RMSE {ate.stats.rmse:.3f} m ({config.alignment} alignment)')
+
+
+def add_evaluate(sub):
+    p = sub.add_parser('evaluate', help='compare an estimated trajectory with ground truth',
+                       description='ATE, RPE and KITTI t_rel / r_rel of an estimate against '
+                                   'a reference trajectory (KITTI or TUM files).')
+    p.add_argument('--est', required=True, help='estimated trajectory file')
+    p.add_argument('--gt', required=True, help='reference (ground truth) trajectory file')
+    p.add_argument('--format', choices=('auto', 'kitti', 'tum'), default='auto',
+                   help='file format of both files (default: detected from the columns)')
+    p.add_argument('--est-times', help='KITTI times file for --est (one stamp per pose)')
+    p.add_argument('--gt-times', help='KITTI times file for --gt')
+    p.add_argument('--align', choices=('se3', 'sim3', 'none'), default='se3',
+                   help='alignment before ATE (default se3; sim3 for monocular scale)')
+    p.add_argument('--rpe-delta', type=float, default=1.0, help='RPE pair spacing (default 1)')
+    p.add_argument('--rpe-unit', choices=('frames', 'm'), default='frames',
+                   help='unit of --rpe-delta (default frames)')
+    p.add_argument('--max-dt', type=float, default=0.01,
+                   help='largest stamp difference (s) when associating by time (default 0.01)')
+    p.add_argument('--plot', help='write a top-view PNG of both trajectories here')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.set_defaults(func=cmd_evaluate)
+
+
+def cmd_info(args):
+    from brightvo_core.datasets.rosbag import BagReader
+
+    with BagReader(args.bag) as bag:
+        topics = bag.topics
+        print(f'{args.bag}: {sum(c for _, c in topics.values())} messages, '
+              f'{bag.duration_ns / 1e9:.2f} s')
+        width = max((len(t) for t in topics), default=0)
+        for topic, (msgtype, count) in sorted(topics.items()):
+            print(f'  {topic:<{width}}  {count:>7}  {msgtype}')
+    return 0
+
+
+def add_info(sub):
+    p = sub.add_parser('info', help='list the topics of a ROS 2 bag',
+                       description='Topics, types and message counts of a bag (.mcap, .db3 '
+                                   'or a rosbag2 directory).')
+    p.add_argument('bag')
+    p.set_defaults(func=cmd_info)
+
+
+COMMANDS = (add_evaluate, add_info)
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='brightvo', description='BrightVO visual-inertial odometry, without ROS.')
+    parser.add_argument('--version', action='version', version=f'brightvo {__version__}')
+    parser.add_argument('-v', '--verbose', action='store_true', help='log debug messages')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    for add in COMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format='%(levelname)s %(name)s: %(message)s')
+    logging.getLogger('matplotlib').setLevel(logging.WARNING)
+    try:
+        return args.func(args)
+    except BrightVOError as err:
+        print(f'brightvo {args.command}: error: {err}', file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print(f'brightvo {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

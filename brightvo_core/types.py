@@ -1,0 +1,242 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Frozen value types passed between modules (sensor -> pipeline -> estimate -> output).
+
+Time is integer nanoseconds (``t_ns``). Arrays are copied and made read-only on construction,
+so a value can be shared between threads and never changes under its reader.
+"""
+
+from dataclasses import dataclass, field
+import enum
+
+from brightvo_core.geometry import check_transform
+import numpy as np
+
+
+def _frozen(value, shape, name, dtype=float):
+    """Return a read-only copy of value with the given shape, or raise ValueError naming it."""
+    array = np.array(value, dtype=dtype, copy=True)
+    if shape is not None and array.shape != shape:
+        raise ValueError(f'{name}: expected shape {shape}, got {array.shape}')
+    if array.dtype.kind == 'f' and not np.all(np.isfinite(array)):
+        raise ValueError(f'{name}: contains NaN or inf')
+    array.setflags(write=False)
+    return array
+
+
+def _check_time(t_ns, name='t_ns'):
+    if not isinstance(t_ns, (int, np.integer)) or isinstance(t_ns, bool):
+        raise TypeError(f'{name} must be an integer number of nanoseconds, got {t_ns!r}')
+
+
+def _set(obj, name, value):
+    # Frozen dataclasses only allow assignment through object.__setattr__ in __post_init__.
+    object.__setattr__(obj, name, value)
+
+
+IMAGE_ENCODINGS = ('mono8', 'mono16', 'rgb8')
+
+
+@dataclass(frozen=True)
+class ImageFrame:
+    """One camera image: mono8/mono16 (H, W) or rgb8 (H, W, 3), stamped at exposure time."""
+
+    t_ns: int
+    image: np.ndarray
+    encoding: str = 'mono8'
+    frame_id: str = 'camera'
+
+    def __post_init__(self):
+        _check_time(self.t_ns)
+        if self.encoding not in IMAGE_ENCODINGS:
+            raise ValueError(f'encoding {self.encoding!r} is not one of {IMAGE_ENCODINGS}')
+        dtype = np.uint16 if self.encoding == 'mono16' else np.uint8
+        image = _frozen(self.image, None, 'image', dtype)
+        channels = 3 if self.encoding == 'rgb8' else 1
+        if image.ndim != (3 if channels == 3 else 2) or (channels == 3 and image.shape[2] != 3):
+            raise ValueError(f'image of shape {image.shape} does not match {self.encoding}')
+        _set(self, 'image', image)
+
+    @property
+    def height(self):
+        return self.image.shape[0]
+
+    @property
+    def width(self):
+        return self.image.shape[1]
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics and distortion of one camera (sensor_msgs/CameraInfo's content)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    distortion_model: str = 'plumb_bob'
+    distortion: tuple = ()
+    frame_id: str = 'camera'
+
+    def __post_init__(self):
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f'image size must be positive, got {self.width}x{self.height}')
+        if not (self.fx > 0 and self.fy > 0):
+            raise ValueError(f'focal lengths must be positive, got fx={self.fx} fy={self.fy}')
+        _set(self, 'distortion', tuple(float(d) for d in self.distortion))
+
+    @property
+    def K(self):
+        """3x3 camera matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU reading in the IMU frame: angular rate (rad/s) and specific force (m/s^2)."""
+
+    t_ns: int
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    frame_id: str = 'imu'
+
+    def __post_init__(self):
+        _check_time(self.t_ns)
+        _set(self, 'gyro_rad_s', _frozen(self.gyro_rad_s, (3,), 'gyro_rad_s'))
+        _set(self, 'accel_m_s2', _frozen(self.accel_m_s2, (3,), 'accel_m_s2'))
+
+
+@dataclass(frozen=True)
+class GnssFix:
+    """A GNSS position fix (sensor_msgs/NavSatFix): WGS84 degrees, metres, ENU covariance."""
+
+    t_ns: int
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    position_covariance_enu: np.ndarray = field(default_factory=lambda: np.eye(3))
+    has_fix: bool = True
+    frame_id: str = 'gnss'
+
+    def __post_init__(self):
+        _check_time(self.t_ns)
+        if not (-90.0 <= self.latitude_deg <= 90.0 and -180.0 <= self.longitude_deg <= 180.0):
+            raise ValueError(f'latitude/longitude out of range: {self.latitude_deg}, '
+                             f'{self.longitude_deg}')
+        _set(self, 'position_covariance_enu',
+             _frozen(self.position_covariance_enu, (3, 3), 'position_covariance_enu'))
+
+
+@dataclass(frozen=True)
+class StampedTransform:
+    """A transform T_parent_child at a time (tf2 message content, ground truth poses)."""
+
+    t_ns: int
+    parent_frame: str
+    child_frame: str
+    T_parent_child: np.ndarray
+
+    def __post_init__(self):
+        _check_time(self.t_ns)
+        T = check_transform(self.T_parent_child, f'{self.parent_frame}->{self.child_frame}')
+        _set(self, 'T_parent_child', _frozen(T, (4, 4), 'T_parent_child'))
+
+
+@dataclass(frozen=True)
+class OdometrySample:
+    """A pose T_world_body at a time (ground truth or a recorded estimate), velocity optional."""
+
+    t_ns: int
+    T_world_body: np.ndarray
+    velocity_world_m_s: np.ndarray | None = None
+    frame_id: str = 'odom'
+    child_frame_id: str = 'base_link'
+
+    def __post_init__(self):
+        _check_time(self.t_ns)
+        _set(self, 'T_world_body',
+             _frozen(check_transform(self.T_world_body, 'T_world_body'), (4, 4), 'T_world_body'))
+        if self.velocity_world_m_s is not None:
+            _set(self, 'velocity_world_m_s',
+                 _frozen(self.velocity_world_m_s, (3,), 'velocity_world_m_s'))
+
+
+@dataclass(frozen=True)
+class RelativePose:
+    """
+    Front-end output: camera motion T_cprev_ccur between two frames.
+
+    The covariance is in GTSAM tangent order [rotation, translation] because its only consumer
+    is the smoother.
+    """
+
+    t_prev_ns: int
+    t_cur_ns: int
+    T_cprev_ccur: np.ndarray
+    covariance_rot_trans: np.ndarray
+
+    def __post_init__(self):
+        _check_time(self.t_prev_ns, 't_prev_ns')
+        _check_time(self.t_cur_ns, 't_cur_ns')
+        T = check_transform(self.T_cprev_ccur, 'T_cprev_ccur')
+        _set(self, 'T_cprev_ccur', _frozen(T, (4, 4), 'T_cprev_ccur'))
+        _set(self, 'covariance_rot_trans',
+             _frozen(self.covariance_rot_trans, (6, 6), 'covariance_rot_trans'))
+
+
+class EstimatorStatus(enum.Enum):
+    """What the estimate is worth: consumers inflate or ignore it accordingly."""
+
+    INITIALISING = 'initialising'
+    TRACKING = 'tracking'
+    VO_ONLY = 'vo_only'
+    IMU_ONLY = 'imu_only'
+    DEGRADED = 'degraded'
+    RESET = 'reset'
+
+
+@dataclass(frozen=True)
+class StateEstimate:
+    """
+    The back end's estimate of the body at one time, in the gravity-aligned odom frame.
+
+    ``pose_covariance_ros`` is 6x6 in ROS order [translation, rotation], ready for
+    nav_msgs/Odometry; the smoother converts it once with geometry.covariance_gtsam_to_ros.
+    ``twist_covariance_ros`` (body-frame [linear, angular]) is None where it is not known.
+    """
+
+    t_ns: int
+    T_world_body: np.ndarray
+    velocity_world_m_s: np.ndarray
+    pose_covariance_ros: np.ndarray
+    gyro_bias_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    accel_bias_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    status: EstimatorStatus = EstimatorStatus.TRACKING
+    twist_covariance_ros: np.ndarray | None = None
+
+    def __post_init__(self):
+        _check_time(self.t_ns)
+        T = check_transform(self.T_world_body, 'T_world_body')
+        _set(self, 'T_world_body', _frozen(T, (4, 4), 'T_world_body'))
+        for name in ('velocity_world_m_s', 'gyro_bias_rad_s', 'accel_bias_m_s2'):
+            _set(self, name, _frozen(getattr(self, name), (3,), name))
+        _set(self, 'pose_covariance_ros',
+             _frozen(self.pose_covariance_ros, (6, 6), 'pose_covariance_ros'))
+        if self.twist_covariance_ros is not None:
+            _set(self, 'twist_covariance_ros',
+                 _frozen(self.twist_covariance_ros, (6, 6), 'twist_covariance_ros'))
