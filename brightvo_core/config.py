@@ -31,6 +31,7 @@ import yaml
 
 ALIGNMENTS = ('se3', 'sim3', 'none')
 RPE_UNITS = ('frames', 'm')
+BACKEND_MODES = ('fused', 'vo', 'imu')
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,130 @@ class EvaluationConfig:
             raise ConfigError('evaluation.max_time_difference_s: must be >= 0')
 
 
+def _check_positive(section, obj, names):
+    for name in names:
+        if not getattr(obj, name) > 0:
+            raise ConfigError(f'{section}.{name}: must be > 0, got {getattr(obj, name)}')
+
+
+def _check_vector(section, name, values, size):
+    if len(values) != size:
+        raise ConfigError(f'{section}.{name}: expected {size} numbers, got {len(values)}')
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """
+    IMU noise model and input checks; the defaults are those of an automotive MEMS IMU.
+
+    Densities are continuous-time: white noise per sqrt(Hz), bias random walks per sqrt(Hz).
+    """
+
+    gyro_noise_rad_s_sqrthz: float = 2.4e-4
+    accel_noise_m_s2_sqrthz: float = 1.7e-3
+    gyro_bias_walk_rad_s2_sqrthz: float = 2.0e-5
+    accel_bias_walk_m_s3_sqrthz: float = 3.0e-4
+    gravity_m_s2: float = 9.81
+    # samples may arrive this much out of order (driver threads, bag merges) and still be used
+    reorder_window_s: float = 0.05
+    # beyond a real sensor's range: a sample outside is corrupt, not a hard manoeuvre
+    max_gyro_rad_s: float = 35.0
+    max_accel_m_s2: float = 160.0
+    # a longer silence between two samples is an IMU gap: that keyframe goes without IMU
+    max_gap_s: float = 0.1
+
+    def validate(self):
+        _check_positive('imu', self, [f.name for f in dataclasses.fields(self)
+                                      if f.name != 'reorder_window_s'])
+        if self.reorder_window_s < 0:
+            raise ConfigError('imu.reorder_window_s: must be >= 0')
+
+
+@dataclass(frozen=True)
+class ExtrinsicsConfig:
+    """
+    Sensor mounting on the body (base_link): T_body_cam (camera optical frame) and T_body_imu.
+
+    The camera default is a forward-looking camera at the body origin (optical z = body x).
+    """
+
+    body_cam_xyz_m: tuple[float, ...] = (0.0, 0.0, 0.0)
+    body_cam_quat_xyzw: tuple[float, ...] = (-0.5, 0.5, -0.5, 0.5)
+    body_imu_xyz_m: tuple[float, ...] = (0.0, 0.0, 0.0)
+    body_imu_quat_xyzw: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)
+
+    def validate(self):
+        for name, size in (('body_cam_xyz_m', 3), ('body_cam_quat_xyzw', 4),
+                           ('body_imu_xyz_m', 3), ('body_imu_quat_xyzw', 4)):
+            _check_vector('extrinsics', name, getattr(self, name), size)
+        for name in ('body_cam_quat_xyzw', 'body_imu_quat_xyzw'):
+            norm = sum(v * v for v in getattr(self, name)) ** 0.5
+            if abs(norm - 1.0) > 1e-3:
+                raise ConfigError(f'extrinsics.{name}: not a unit quaternion (norm {norm:.6f})')
+
+    @property
+    def T_body_cam(self):
+        return _transform(self.body_cam_xyz_m, self.body_cam_quat_xyzw)
+
+    @property
+    def T_body_imu(self):
+        return _transform(self.body_imu_xyz_m, self.body_imu_quat_xyzw)
+
+
+def _transform(xyz, quat_xyzw):
+    from brightvo_core.geometry import make_transform, rotation_from_quat_xyzw
+
+    return make_transform(rotation_from_quat_xyzw(quat_xyzw), xyz)
+
+
+@dataclass(frozen=True)
+class BackendConfig:
+    """The sliding-window smoother, its initialisation and its failure checks."""
+
+    # fused: front end + IMU; vo: front end only; imu: IMU dead reckoning (for comparisons)
+    mode: str = 'fused'
+    lag_s: float = 2.0
+    # QR: measured robust without an absolute reference where Cholesky became indeterminate
+    factorization: str = 'QR'
+    # The first state fixes the odom frame's origin and yaw; roll/pitch come from gravity.
+    prior_position_sigma_m: float = 1e-3
+    prior_yaw_sigma_rad: float = 1e-3
+    prior_roll_pitch_sigma_rad: float = 0.02
+    prior_velocity_sigma_m_s: float = 0.05
+    moving_start_velocity_sigma_m_s: float = 1.0
+    prior_gyro_bias_sigma_rad_s: float = 5e-3
+    prior_accel_bias_sigma_m_s2: float = 0.1
+    init_window_s: float = 1.0
+    # still: gyro spread and accelerometer spread over the init window below these
+    still_gyro_std_rad_s: float = 0.01
+    still_accel_std_m_s2: float = 0.1
+    # a still frame pair's VO translation is zero within the VO's own noise (chi-square) and,
+    # whatever that noise, below this bound (10 cm/s at 10 Hz)
+    still_vo_translation_m: float = 0.01
+    # covers creeping below the translation bound, so a false "still" is not overconfident;
+    # after still_settle_s of uninterrupted stillness the vehicle is parked: tighten
+    zero_velocity_sigma_m_s: float = 0.02
+    still_settle_s: float = 1.0
+    settled_velocity_sigma_m_s: float = 0.005
+    # pulling away: the mean specific force leaves its value at rest by more than this
+    still_accel_change_m_s2: float = 0.04
+    vo_min_sigma: float = 1e-4
+    max_imu_only_s: float = 1.0
+    max_speed_m_s: float = 80.0
+    max_gyro_bias_rad_s: float = 0.5
+    max_accel_bias_m_s2: float = 2.0
+    max_position_sigma_m: float = 1e3
+
+    def validate(self):
+        if self.factorization not in ('QR', 'CHOLESKY'):
+            raise ConfigError(f'backend.factorization: {self.factorization!r} not in '
+                              '(QR, CHOLESKY)')
+        if self.mode not in BACKEND_MODES:
+            raise ConfigError(f'backend.mode: {self.mode!r} not in {BACKEND_MODES}')
+        _check_positive('backend', self, [f.name for f in dataclasses.fields(self)
+                                          if f.name not in ('factorization', 'mode')])
+
+
 @dataclass(frozen=True)
 class BrightVOConfig:
     """The whole configuration; sections are added by the modules that own them."""
@@ -95,6 +220,9 @@ class BrightVOConfig:
     topics: TopicsConfig = field(default_factory=TopicsConfig)
     frames: FramesConfig = field(default_factory=FramesConfig)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    extrinsics: ExtrinsicsConfig = field(default_factory=ExtrinsicsConfig)
+    backend: BackendConfig = field(default_factory=BackendConfig)
 
     def validate(self):
         for f in dataclasses.fields(self):
@@ -108,6 +236,12 @@ def _coerce(value, kind, where):
         return float(value)
     if kind in (str, float, int, bool) and type(value) is kind:
         return value
+    if typing.get_origin(kind) is tuple and isinstance(value, (list, tuple)):
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return tuple(float(v) for v in value)
+        raise ConfigError(f'{where}: expected a list of numbers, got {value!r}')
+    if typing.get_origin(kind) is tuple:
+        raise ConfigError(f'{where}: expected a list of numbers, got {value!r}')
     raise ConfigError(f'{where}: expected {kind.__name__}, got {value!r}')
 
 

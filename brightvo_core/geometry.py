@@ -172,6 +172,18 @@ def _check_covariance(cov):
     return cov
 
 
+def pose_covariance_body_to_world(R_world_body, cov_rot_trans):
+    """
+    Rotate a body-frame pose covariance (GTSAM's right perturbation) into world axes.
+
+    For T = T_hat exp(xi), the world position error is R dp and the world rotation error
+    R dtheta, so both blocks turn by R; the order stays [rotation, translation].
+    """
+    cov = _check_covariance(cov_rot_trans)
+    R2 = np.kron(np.eye(2), np.asarray(R_world_body, dtype=float))
+    return R2 @ cov @ R2.T
+
+
 def covariance_gtsam_to_ros(cov_rot_trans):
     """6x6 covariance in GTSAM's [rotation, translation] order -> ROS [translation, rotation]."""
     cov = _check_covariance(cov_rot_trans)

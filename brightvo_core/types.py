@@ -215,8 +215,12 @@ class StateEstimate:
     """
     The back end's estimate of the body at one time, in the gravity-aligned odom frame.
 
-    ``pose_covariance_ros`` is 6x6 in ROS order [translation, rotation], ready for
-    nav_msgs/Odometry; the smoother converts it once with geometry.covariance_gtsam_to_ros.
+    ``T_world_body`` is the smoother's best estimate in its gravity-aligned world frame; it
+    can jump when new measurements revise the past. ``T_odom_body`` is the REP-105 odom pose:
+    the chain of the smoother's newest relative motions, continuous by construction (it may
+    drift from T_world_body), which is what odometry and TF publish.
+    ``pose_covariance_ros`` is 6x6 in ROS order [translation, rotation] in world axes; the
+    smoother converts it once with geometry.covariance_gtsam_to_ros.
     ``twist_covariance_ros`` (body-frame [linear, angular]) is None where it is not known.
     """
 
@@ -228,11 +232,15 @@ class StateEstimate:
     accel_bias_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(3))
     status: EstimatorStatus = EstimatorStatus.TRACKING
     twist_covariance_ros: np.ndarray | None = None
+    T_odom_body: np.ndarray | None = None
 
     def __post_init__(self):
         _check_time(self.t_ns)
         T = check_transform(self.T_world_body, 'T_world_body')
         _set(self, 'T_world_body', _frozen(T, (4, 4), 'T_world_body'))
+        T_odom = (T if self.T_odom_body is None
+                  else check_transform(self.T_odom_body, 'T_odom_body'))
+        _set(self, 'T_odom_body', _frozen(T_odom, (4, 4), 'T_odom_body'))
         for name in ('velocity_world_m_s', 'gyro_bias_rad_s', 'accel_bias_m_s2'):
             _set(self, name, _frozen(getattr(self, name), (3,), name))
         _set(self, 'pose_covariance_ros',

@@ -305,10 +305,11 @@ class MessageEncoder:
 
     def odometry(self, state, odom_frame, base_frame):
         """
-        Build a nav_msgs/Odometry from a StateEstimate.
+        Build a nav_msgs/Odometry from a StateEstimate: its continuous odom pose.
 
-        The twist is the body-frame velocity, as REP-105 puts it in the child frame; its
-        covariance is marked unknown (large) until the smoother provides one.
+        The covariance turns from the smoother's world axes into odom axes. The twist is the
+        body-frame velocity, as REP-105 puts it in the child frame; a twist covariance the
+        estimate lacks is marked unknown (large), never zero.
         """
         R = state.T_world_body[:3, :3]
         twist = self._new('geometry_msgs/msg/Twist',
@@ -316,12 +317,14 @@ class MessageEncoder:
                           angular=self._vector3(np.zeros(3)))
         twist_cov = (state.twist_covariance_ros if state.twist_covariance_ros is not None
                      else np.eye(6) * _UNKNOWN_COVARIANCE)
+        R_odom_world = np.kron(np.eye(2), state.T_odom_body[:3, :3] @ R.T)
+        pose_cov = R_odom_world @ state.pose_covariance_ros @ R_odom_world.T
         return self._new(
             'nav_msgs/msg/Odometry', header=self.header(state.t_ns, odom_frame),
             child_frame_id=base_frame,
             pose=self._new('geometry_msgs/msg/PoseWithCovariance',
-                           pose=self._pose(state.T_world_body),
-                           covariance=np.array(state.pose_covariance_ros).reshape(-1)),
+                           pose=self._pose(state.T_odom_body),
+                           covariance=pose_cov.reshape(-1)),
             twist=self._new('geometry_msgs/msg/TwistWithCovariance', twist=twist,
                             covariance=np.array(twist_cov).reshape(-1)))
 

@@ -1,0 +1,89 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The first state: attitude from gravity, gyro bias from a still start, velocity from VO.
+
+Yaw and position are not observable from these sensors; the odom frame starts at the first
+body pose with yaw 0 (REP-105). Roll and pitch come from the averaged accelerometer, which
+at rest measures minus gravity, i.e. "up" in the IMU frame.
+"""
+
+from dataclasses import dataclass
+
+from brightvo_core.errors import EstimatorError
+import numpy as np
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """What the smoother is seeded with, and how far to trust each part."""
+
+    R_world_body: np.ndarray
+    velocity_world_m_s: np.ndarray
+    gyro_bias_rad_s: np.ndarray
+    accel_bias_m_s2: np.ndarray
+    still: bool
+    roll_pitch_sigma_rad: float
+    velocity_sigma_m_s: float
+    gyro_bias_sigma_rad_s: float
+
+
+def gravity_aligned_rotation(up_body):
+    """R_world_body with yaw 0 that maps the measured up direction (body frame) onto +z."""
+    f = np.asarray(up_body, float)
+    if np.linalg.norm(f) < 1e-6:
+        raise EstimatorError('cannot align with gravity: zero specific force')
+    roll = np.arctan2(f[1], f[2])
+    pitch = np.arctan2(-f[0], np.hypot(f[1], f[2]))
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    R_pitch = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    R_roll = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return R_pitch @ R_roll
+
+
+def is_still(samples, backend):
+    """Whether IMU samples look like a vehicle at rest (low spread of both sensors)."""
+    if len(samples) < 10:
+        return False
+    gyro = np.array([s.gyro_rad_s for s in samples])
+    accel = np.array([s.accel_m_s2 for s in samples])
+    return bool(np.linalg.norm(gyro.std(axis=0)) < backend.still_gyro_std_rad_s
+                and np.linalg.norm(accel.std(axis=0)) < backend.still_accel_std_m_s2)
+
+
+def initial_state(imu_samples, T_body_imu, backend, vo_velocity_body=None):
+    """
+    Seed from the IMU samples of the init window (and the first VO motion when moving).
+
+    Still: gravity and gyro bias from the averages, zero velocity, tight priors. Moving:
+    gravity from the averaged accelerometer (biased by the car's own acceleration, so a loose
+    prior), velocity from the first VO displacement, gyro bias loosely around zero.
+    """
+    R_bi = np.asarray(T_body_imu, float)[:3, :3]
+    if len(imu_samples) == 0:
+        raise EstimatorError('no IMU samples to initialise from')
+    gyro = np.mean([s.gyro_rad_s for s in imu_samples], axis=0)
+    accel = np.mean([s.accel_m_s2 for s in imu_samples], axis=0)
+    R_world_body = gravity_aligned_rotation(R_bi @ accel)
+    if is_still(imu_samples, backend):
+        return InitialState(R_world_body, np.zeros(3), gyro, np.zeros(3), True,
+                            backend.prior_roll_pitch_sigma_rad, backend.prior_velocity_sigma_m_s,
+                            backend.prior_gyro_bias_sigma_rad_s)
+    velocity = (R_world_body @ vo_velocity_body if vo_velocity_body is not None
+                else np.zeros(3))
+    return InitialState(R_world_body, velocity, np.zeros(3), np.zeros(3), False,
+                        10 * backend.prior_roll_pitch_sigma_rad,
+                        backend.moving_start_velocity_sigma_m_s,
+                        backend.max_gyro_bias_rad_s / 5)

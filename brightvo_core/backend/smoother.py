@@ -1,0 +1,268 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Sliding-window smoothing over keyframes with GTSAM's incremental fixed-lag smoother.
+
+Keys X(k), V(k), B(k): body pose in the odom frame, world velocity, IMU bias at keyframe k.
+Between consecutive keyframes: a CombinedImuFactor when IMU covers the interval, the front
+end's relative pose (mapped from the camera into the body frame) when it has one, and
+zero-velocity / no-motion factors while the vehicle stands still. States older than the lag
+are marginalised, so cost and memory stay flat in sequence length.
+"""
+
+from dataclasses import dataclass
+import logging
+import time
+
+from brightvo_core.backend import noise
+from brightvo_core.errors import EstimatorError
+from brightvo_core.geometry import (
+    covariance_gtsam_to_ros,
+    invert_transform,
+    pose_covariance_body_to_world,
+)
+from brightvo_core.imu.preintegration import preintegrate, preintegration_params
+from brightvo_core.types import EstimatorStatus, StateEstimate
+import gtsam
+from gtsam.symbol_shorthand import B, V, X
+import numpy as np
+
+LOG = logging.getLogger(__name__)
+_UNKNOWN_VARIANCE = 1e6
+_RECOVERY_INFLATION = 10.0
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """The newest optimised state (what the next keyframe is predicted from)."""
+
+    index: int
+    t_ns: int
+    nav: gtsam.NavState
+    bias: gtsam.imuBias.ConstantBias
+    pose_covariance: np.ndarray  # body tangent, [rot, trans]
+
+
+class SlidingWindowSmoother:
+    """Fixed-lag smoother; ``initialise`` once, then ``add_keyframe`` per camera frame."""
+
+    def __init__(self, config):
+        self.backend = config.backend
+        self.imu_config = config.imu
+        self.T_body_cam = config.extrinsics.T_body_cam
+        self._cam_to_body_adjoint = gtsam.Pose3(self.T_body_cam).AdjointMap()
+        self.pim_params = preintegration_params(config.imu, config.extrinsics.T_body_imu)
+        self._smoother = None
+        self._last = None
+        self._T_odom_body = None  # survives resets: odom continues where it was
+        self.update_ms = []
+        self.recoveries = 0
+
+    @property
+    def initialised(self):
+        return self._last is not None
+
+    @property
+    def last(self):
+        return self._last
+
+    def _new_smoother(self):
+        params = gtsam.ISAM2Params()
+        params.setFactorization(self.backend.factorization)
+        params.setRelinearizeThreshold(0.01)
+        params.relinearizeSkip = 1
+        return gtsam.IncrementalFixedLagSmoother(self.backend.lag_s, params)
+
+    def initialise(self, t_ns, init, status=EstimatorStatus.INITIALISING):
+        """Seed the window with priors from an InitialState; returns the first estimate."""
+        pose = gtsam.Pose3(gtsam.Rot3(init.R_world_body), np.zeros(3))
+        bias = gtsam.imuBias.ConstantBias(np.asarray(init.accel_bias_m_s2, float),
+                                          np.asarray(init.gyro_bias_rad_s, float))
+        self._seed(t_ns, 0, pose, np.asarray(init.velocity_world_m_s, float), bias,
+                   noise.prior_pose(self.backend, init.roll_pitch_sigma_rad),
+                   noise.prior_velocity(init.velocity_sigma_m_s),
+                   noise.prior_bias(init.gyro_bias_sigma_rad_s,
+                                    self.backend.prior_accel_bias_sigma_m_s2))
+        return self.estimate(status)
+
+    def _seed(self, t_ns, index, pose, velocity, bias, pose_noise, velocity_noise, bias_noise):
+        self._smoother = self._new_smoother()
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        graph.add(gtsam.PriorFactorPose3(X(index), pose, pose_noise))
+        graph.add(gtsam.PriorFactorVector(V(index), velocity, velocity_noise))
+        graph.add(gtsam.PriorFactorConstantBias(B(index), bias, bias_noise))
+        values.insert(X(index), pose)
+        values.insert(V(index), velocity)
+        values.insert(B(index), bias)
+        self._update(graph, values, index, t_ns)
+        self._read(index, t_ns)
+
+    def body_motion(self, relative_pose):
+        """Front-end camera motion -> (T_bprev_bcur, covariance in the body tangent)."""
+        T_bc = self.T_body_cam
+        T_body = T_bc @ relative_pose.T_cprev_ccur @ invert_transform(T_bc)
+        Ad = self._cam_to_body_adjoint
+        return T_body, Ad @ relative_pose.covariance_rot_trans @ Ad.T
+
+    def add_keyframe(self, t_ns, imu_segment=None, relative_pose=None, still=False,
+                     settled=False):
+        """
+        Add keyframe k after the last one and optimise; read it back with ``estimate``.
+
+        ``still``: the vehicle stands still (zero-velocity and no-motion factors); ``settled``:
+        it has for a while, so those factors tighten. At least one of imu_segment and
+        relative_pose must be given. A failed update re-seeds
+        the window at the predicted state with inflated uncertainty; then this returns True.
+        """
+        last = self._last
+        k, dt_s = last.index + 1, (t_ns - last.t_ns) * 1e-9
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        pim = None
+        if imu_segment is not None:
+            pim = preintegrate(imu_segment, self.pim_params, last.bias)
+            graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k),
+                                              pim))
+            predicted = pim.predict(last.nav, last.bias)
+            pose, velocity = predicted.pose(), predicted.velocity()
+        else:
+            graph.add(gtsam.BetweenFactorConstantBias(B(k - 1), B(k),
+                                                      gtsam.imuBias.ConstantBias(),
+                                                      noise.bias_walk(self.imu_config, dt_s)))
+        if relative_pose is not None:
+            T_body, cov_body = self.body_motion(relative_pose)
+            graph.add(gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
+                                               noise.pose_from_covariance(
+                                                   cov_body, self.backend.vo_min_sigma)))
+            if pim is None:
+                pose = last.nav.pose().compose(gtsam.Pose3(T_body))
+                velocity = (pose.translation() - last.nav.position()) / max(dt_s, 1e-6)
+                graph.add(gtsam.PriorFactorVector(V(k), velocity, noise.unconstrained_velocity()))
+        if pim is None and relative_pose is None:
+            raise ValueError('a keyframe needs IMU or a relative pose')
+        if still:
+            graph.add(gtsam.PriorFactorVector(V(k), np.zeros(3),
+                                              noise.zero_velocity(self.backend, settled)))
+            graph.add(gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(),
+                                               noise.no_motion(self.backend, dt_s, settled)))
+        values.insert(X(k), pose)
+        values.insert(V(k), np.asarray(velocity, float))
+        values.insert(B(k), last.bias)
+        try:
+            self._update(graph, values, k, t_ns)
+            self._read(k, t_ns)
+        except RuntimeError as err:
+            try:
+                self._recover(k, t_ns, pose, velocity, err)
+            except RuntimeError as again:
+                raise EstimatorError(f'smoother failed and could not re-seed: {again}') from err
+            return True
+        return False
+
+    def _update(self, graph, values, index, t_ns):
+        stamps = gtsam.FixedLagSmootherKeyTimestampMap()
+        for key in (X(index), V(index), B(index)):
+            stamps.insert((key, t_ns * 1e-9))
+        start = time.perf_counter()
+        self._smoother.update(graph, values, stamps)
+        self.update_ms.append((time.perf_counter() - start) * 1e3)
+
+    def _read(self, index, t_ns):
+        sm = self._smoother
+        pose = sm.calculateEstimatePose3(X(index))
+        self._advance_odom(index, pose)
+        velocity = sm.calculateEstimateVector(V(index))
+        bias = sm.calculateEstimateConstantBias(B(index))
+        self._last = Keyframe(index, t_ns, gtsam.NavState(pose, velocity), bias,
+                              sm.marginalCovariance(X(index)))
+        self._velocity_cov = sm.marginalCovariance(V(index))
+
+    def _advance_odom(self, index, pose):
+        """
+        Move the odom pose by the newest relative motion, as the current solution sees it.
+
+        The increment X(k-1)^-1 X(k) of one solution is smooth even when the solution as a
+        whole shifts; without X(k-1) in the window (first state, re-seed) the previous
+        estimate stands in, and after a reset odom resumes from where it stood.
+        """
+        new = pose.matrix()
+        last = self._last
+        if self._T_odom_body is None:
+            self._T_odom_body = new
+            return
+        if last is None:
+            return  # a fresh start: hold the odom pose, then follow from here
+        try:
+            previous = self._smoother.calculateEstimatePose3(X(index - 1)).matrix()
+        except (RuntimeError, IndexError):  # not in this window (re-seeded)
+            previous = last.nav.pose().matrix()
+        self._T_odom_body = self._T_odom_body @ invert_transform(previous) @ new
+
+    def _recover(self, index, t_ns, pose, velocity, err):
+        """Re-seed at the predicted state, trusting it less than the last good one."""
+        self.recoveries += 1
+        first_line = next((line for line in str(err).splitlines() if line.strip()), repr(err))
+        LOG.warning('smoother update failed at keyframe %d (%s); re-seeding from the last '
+                    'good state', index, first_line.strip())
+        cov = self._last.pose_covariance * _RECOVERY_INFLATION
+        self._seed(t_ns, index, pose, np.asarray(velocity, float), self._last.bias,
+                   noise.pose_from_covariance(cov, self.backend.vo_min_sigma),
+                   noise.prior_velocity(self.backend.moving_start_velocity_sigma_m_s),
+                   noise.prior_bias(self.backend.prior_gyro_bias_sigma_rad_s,
+                                    self.backend.prior_accel_bias_sigma_m_s2))
+
+    def estimate(self, status):
+        """Return the newest keyframe as a StateEstimate (covariances in ROS order, world axes)."""
+        last = self._last
+        T = last.nav.pose().matrix()
+        R = T[:3, :3]
+        pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R, last.pose_covariance))
+        twist_cov = np.eye(6) * _UNKNOWN_VARIANCE
+        twist_cov[:3, :3] = R.T @ self._velocity_cov @ R  # linear part in the body frame
+        return StateEstimate(last.t_ns, T, last.nav.velocity(), pose_cov,
+                             last.bias.gyroscope(), last.bias.accelerometer(), status, twist_cov,
+                             self._T_odom_body)
+
+    def predict(self, imu_segment, status):
+        """IMU-rate propagation from the newest keyframe (not added to the graph)."""
+        last = self._last
+        pim = preintegrate(imu_segment, self.pim_params, last.bias)
+        nav = pim.predict(last.nav, last.bias)
+        T = nav.pose().matrix()
+        pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(
+            T[:3, :3], last.pose_covariance + pim.preintMeasCov()[:6, :6]))
+        T_odom = self._T_odom_body @ invert_transform(last.nav.pose().matrix()) @ T
+        return StateEstimate(imu_segment.t1_ns, T, nav.velocity(), pose_cov,
+                             last.bias.gyroscope(), last.bias.accelerometer(), status,
+                             T_odom_body=T_odom)
+
+    def health_problem(self, state):
+        """Return a reason to reset when the estimate is implausible, else None."""
+        b = self.backend
+        speed = float(np.linalg.norm(state.velocity_world_m_s))
+        if speed > b.max_speed_m_s:
+            return f'speed {speed:.1f} m/s above {b.max_speed_m_s} m/s'
+        if np.abs(state.gyro_bias_rad_s).max() > b.max_gyro_bias_rad_s:
+            return f'gyro bias {np.abs(state.gyro_bias_rad_s).max():.3f} rad/s out of bounds'
+        if np.abs(state.accel_bias_m_s2).max() > b.max_accel_bias_m_s2:
+            return f'accelerometer bias {np.abs(state.accel_bias_m_s2).max():.2f} m/s^2 out of ' \
+                   'bounds'
+        sigma = float(np.sqrt(np.max(np.diag(state.pose_covariance_ros)[:3])))
+        if not np.isfinite(sigma) or sigma > b.max_position_sigma_m:
+            return f'position uncertainty {sigma:.1f} m blew up'
+        return None
+
+    def reset(self):
+        self._smoother = None
+        self._last = None

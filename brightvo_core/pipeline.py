@@ -1,0 +1,243 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+VioPipeline: the one object callers talk to (the node, ``brightvo run``, tests, benchmarks).
+
+Values flow one way: add_imu buffers samples; add_image runs the front end on the pair
+(previous, current), takes the IMU between the two stamps and gives both to the smoother,
+returning a StateEstimate. Resets (time going backwards, lost tracking, implausible states)
+are logged with their reason and counted; nothing here raises on bad sensor data.
+"""
+
+import collections
+import logging
+import time
+
+from brightvo_core.backend.initialisation import initial_state, is_still
+from brightvo_core.backend.smoother import SlidingWindowSmoother
+from brightvo_core.errors import EstimatorError
+from brightvo_core.imu.buffer import ImuBuffer
+from brightvo_core.types import EstimatorStatus
+import numpy as np
+
+LOG = logging.getLogger(__name__)
+_TIMING_HISTORY = 10_000
+_STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zero motion is real
+
+
+class StageTimings:
+    """Recent per-stage durations in ms (bounded, so memory stays flat)."""
+
+    def __init__(self):
+        self._ms = collections.defaultdict(lambda: collections.deque(maxlen=_TIMING_HISTORY))
+
+    def record(self, stage, start_s):
+        self._ms[stage].append((time.perf_counter() - start_s) * 1e3)
+
+    def summary(self):
+        return {stage: {'median_ms': float(np.median(v)), 'p90_ms': float(np.percentile(v, 90)),
+                        'p99_ms': float(np.percentile(v, 99)), 'n': len(v)}
+                for stage, v in self._ms.items() if v}
+
+    def values(self, stage):
+        return list(self._ms[stage])
+
+
+class VioPipeline:
+    """Front end + IMU + smoother; see the module docstring for the flow."""
+
+    def __init__(self, config, frontend=None):
+        self.config = config.validate()
+        self.mode = config.backend.mode
+        if self.mode in ('fused', 'vo') and frontend is None:
+            raise EstimatorError(f'backend.mode {self.mode!r} needs a front end')
+        self.frontend = frontend if self.mode != 'imu' else None
+        self.imu = ImuBuffer(config.imu)
+        self.smoother = SlidingWindowSmoother(config)
+        self.timings = StageTimings()
+        self.counters = collections.Counter()
+        self._previous = None
+        self._init_ns = None
+        self._last_vo_ns = None
+        self._still_since_ns = None
+        self._accel_at_rest = None
+
+    @property
+    def uses_imu(self):
+        return self.mode in ('fused', 'imu')
+
+    def add_imu(self, sample):
+        """Buffer one ImuSample (dropped and counted when implausible or too late)."""
+        if self.uses_imu:
+            self.imu.add(sample)
+
+    def reset(self, reason='requested'):
+        """Start over from the next frame; the reason is logged and counted."""
+        LOG.warning('pipeline reset: %s', reason)
+        self.counters[f'reset: {reason.split(" (")[0]}'] += 1
+        self.counters['resets'] += 1
+        self.smoother.reset()
+        self._init_ns = None
+        self._last_vo_ns = None
+
+    def add_image(self, frame):
+        """Process one camera frame; returns its StateEstimate, or None while none exists."""
+        previous = self._previous
+        if previous is not None and frame.t_ns <= previous.t_ns:
+            self.reset(f'time went backwards ({previous.t_ns} -> {frame.t_ns} ns)')
+            self.imu.clear()
+            previous = None
+        self._previous = frame
+        self.counters['frames'] += 1
+        if previous is None:
+            return None
+        relative = self._front_end(previous, frame)
+        if not self.smoother.initialised:
+            return self._initialise(previous, frame, relative)
+        return self._track(previous, frame, relative)
+
+    def _front_end(self, previous, frame):
+        if self.frontend is None:
+            return None
+        start = time.perf_counter()
+        relative = self.frontend.estimate(previous, frame)
+        self.timings.record('frontend', start)
+        if relative is None:
+            self.counters['frames without visual motion'] += 1
+        else:
+            self._last_vo_ns = frame.t_ns
+        return relative
+
+    def _imu_segment(self, t0_ns, t1_ns):
+        if not self.uses_imu:
+            return None
+        segment = self.imu.between(t0_ns, t1_ns)
+        if segment is None or segment.max_gap_ns > self.config.imu.max_gap_s * 1e9:
+            self.counters['keyframes without IMU'] += 1
+            return None
+        return segment
+
+    def _initialise(self, previous, frame, relative):
+        """Seed at the previous frame, then track the current one."""
+        window_ns = int(self.config.backend.init_window_s * 1e9)
+        samples = self.imu.window(previous.t_ns - window_ns, previous.t_ns)
+        vo_velocity = None
+        if relative is not None:
+            T_body, _ = self.smoother.body_motion(relative)
+            vo_velocity = T_body[:3, 3] / ((frame.t_ns - previous.t_ns) * 1e-9)
+        if self.mode == 'fused' and relative is None:
+            return None  # the first state needs the camera's motion as well as the IMU
+        if self.uses_imu and len(samples) >= 2:
+            init = initial_state(samples, self.config.extrinsics.T_body_imu,
+                                 self.config.backend, vo_velocity)
+        elif self.mode == 'vo':
+            init = self._vo_only_start(vo_velocity)
+        else:
+            return None  # waiting for IMU before the first state
+        self.smoother.initialise(previous.t_ns, init)
+        self._init_ns = previous.t_ns
+        self.counters['initialisations'] += 1
+        LOG.info('initialised at %d ns (%s start)', previous.t_ns,
+                 'still' if init.still else 'moving')
+        return self._track(previous, frame, relative)
+
+    def _vo_only_start(self, vo_velocity):
+        from brightvo_core.backend.initialisation import InitialState
+
+        b = self.config.backend
+        return InitialState(np.eye(3), np.zeros(3) if vo_velocity is None else vo_velocity,
+                            np.zeros(3), np.zeros(3), False, b.prior_yaw_sigma_rad,
+                            b.moving_start_velocity_sigma_m_s, b.prior_gyro_bias_sigma_rad_s)
+
+    def _track(self, previous, frame, relative):
+        segment = self._imu_segment(previous.t_ns, frame.t_ns)
+        if segment is None and relative is None:
+            if self._last_vo_ns is None or (
+                    frame.t_ns - self._last_vo_ns > self.config.backend.max_imu_only_s * 1e9):
+                self.reset('neither IMU nor visual motion')
+            return None
+        if (self.mode == 'fused' and relative is None and frame.t_ns - self._last_vo_ns
+                > self.config.backend.max_imu_only_s * 1e9):
+            self.reset(f'no visual motion for over {self.config.backend.max_imu_only_s} s')
+            return None
+        still = self._still(segment, relative)
+        self._still_since_ns = (self._still_since_ns or previous.t_ns) if still else None
+        settled = still and (frame.t_ns - self._still_since_ns
+                             >= self.config.backend.still_settle_s * 1e9)
+        start = time.perf_counter()
+        try:
+            recovered = self.smoother.add_keyframe(frame.t_ns, segment, relative, still,
+                                                   settled)
+        except EstimatorError as err:
+            self.reset(str(err).splitlines()[0])
+            return None
+        self.timings.record('smoother', start)
+        self.imu.discard_before(frame.t_ns)
+        state = self.smoother.estimate(self._status(frame, segment, relative, recovered))
+        problem = self.smoother.health_problem(state)
+        if problem:
+            self.reset(problem)
+            return None
+        return state
+
+    def _still(self, segment, relative):
+        """
+        Standing still: IMU quiet and the front end's translation zero within its noise.
+
+        The IMU alone cannot tell standing from cruising on a smooth road; the camera can.
+        """
+        if segment is None or relative is None:
+            self._accel_at_rest = None
+            return False
+        t = relative.T_cprev_ccur[:3, 3]
+        cov_t = relative.covariance_rot_trans[3:, 3:]
+        mean_accel = np.mean([s.accel_m_s2 for s in segment.samples], axis=0)
+        still = (np.linalg.norm(t) <= self.config.backend.still_vo_translation_m
+                 and t @ np.linalg.solve(cov_t, t) <= _STILL_CHI2_3DOF
+                 and is_still(segment.samples, self.config.backend)
+                 and not self._pulling_away(mean_accel))
+        if not still:
+            self._accel_at_rest = None
+            return False
+        if self._accel_at_rest is None:
+            self._accel_at_rest = mean_accel
+        self.counters['still keyframes'] += 1
+        return True
+
+    def _pulling_away(self, mean_accel):
+        """Tell a gentle start, quiet on the IMU, by its shift of the mean specific force."""
+        rest = self._accel_at_rest
+        return rest is not None and (np.linalg.norm(mean_accel - rest)
+                                     > self.config.backend.still_accel_change_m_s2)
+
+    def _status(self, frame, segment, relative, recovered):
+        if recovered:
+            return EstimatorStatus.DEGRADED
+        if frame.t_ns - self._init_ns < self.config.backend.init_window_s * 1e9:
+            return EstimatorStatus.INITIALISING
+        if segment is None:
+            return EstimatorStatus.VO_ONLY
+        if relative is None:
+            return EstimatorStatus.IMU_ONLY
+        return EstimatorStatus.TRACKING
+
+    def propagate(self):
+        """IMU-rate state at the newest IMU sample, or None before initialisation."""
+        last = self.smoother.last
+        if last is None or self.imu.newest_ns is None or self.imu.newest_ns <= last.t_ns:
+            return None
+        segment = self.imu.between(last.t_ns, self.imu.newest_ns)
+        return None if segment is None else self.smoother.predict(segment,
+                                                                  EstimatorStatus.TRACKING)

@@ -1,0 +1,68 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+from brightvo_core.backend.initialisation import gravity_aligned_rotation, initial_state, is_still
+from brightvo_core.config import BackendConfig
+from brightvo_core.errors import EstimatorError
+from brightvo_core.geometry import make_transform, so3_exp
+from brightvo_core.types import ImuSample
+import numpy as np
+import pytest
+
+
+def still_samples(R_world_imu, gyro_bias, n=200, seed=0, accel_noise=0.02, gyro_noise=0.003):
+    rng = np.random.default_rng(seed)
+    up_imu = R_world_imu.T @ [0.0, 0.0, 9.81]  # at rest the accelerometer reads "up"
+    return [ImuSample(i * 5_000_000, gyro_bias + rng.normal(0, gyro_noise, 3),
+                      up_imu + rng.normal(0, accel_noise, 3)) for i in range(n)]
+
+
+def test_gravity_alignment_recovers_roll_and_pitch_with_zero_yaw():
+    R_true = so3_exp([0.05, -0.08, 0.0])
+    R = gravity_aligned_rotation(R_true.T @ [0, 0, 9.81])
+    np.testing.assert_allclose(R @ (R_true.T @ [0, 0, 1.0]), [0, 0, 1.0], atol=1e-12)
+    assert np.arctan2(R[1, 0], R[0, 0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_still_start_takes_gyro_bias_and_gravity_from_the_averages():
+    # a tilted IMU mounted with a yaw relative to the body, several deg/s of gyro bias
+    T_body_imu = make_transform(so3_exp([0.0, 0.0, 0.3]), [0.2, 0.0, 0.1])
+    R_world_body = so3_exp([0.03, 0.06, 0.0])
+    bias = np.radians([3.0, -2.0, 4.0])
+    samples = still_samples(R_world_body @ T_body_imu[:3, :3], bias)
+    init = initial_state(samples, T_body_imu, BackendConfig())
+    assert init.still
+    np.testing.assert_allclose(init.gyro_bias_rad_s, bias, atol=1e-3)
+    # yaw is a convention (0 at the start); the up direction in the body frame must agree
+    np.testing.assert_allclose(init.R_world_body.T @ [0, 0, 1], R_world_body.T @ [0, 0, 1],
+                               atol=2e-3)
+    np.testing.assert_array_equal(init.velocity_world_m_s, np.zeros(3))
+
+
+def test_moving_start_takes_velocity_from_vo_and_loosens_priors():
+    rng = np.random.default_rng(1)
+    samples = [ImuSample(i * 5_000_000, rng.normal(0, 0.2, 3), [1.5, 0.0, 9.81]
+                         + rng.normal(0, 0.5, 3)) for i in range(200)]
+    assert not is_still(samples, BackendConfig())
+    init = initial_state(samples, np.eye(4), BackendConfig(), vo_velocity_body=[10.0, 0, 0])
+    assert not init.still
+    forward_world = init.R_world_body @ [1.0, 0, 0]
+    assert forward_world @ init.velocity_world_m_s == pytest.approx(10.0, rel=1e-9)
+    assert init.velocity_sigma_m_s >= 1.0
+    assert init.roll_pitch_sigma_rad > BackendConfig().prior_roll_pitch_sigma_rad
+
+
+def test_no_samples_is_an_estimator_error():
+    with pytest.raises(EstimatorError, match='no IMU samples'):
+        initial_state([], np.eye(4), BackendConfig())

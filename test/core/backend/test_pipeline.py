@@ -1,0 +1,288 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The VioPipeline on simulated drives with a ground-truth-plus-noise front end.
+
+Accuracy goals of the back-end issue: fused better than VO-only and IMU-only, gravity within
+1 deg, accelerometer bias converging, consistent covariance (NEES), and every degraded mode
+(no IMU, IMU gaps, VO gaps, bag loops, standing still) handled without crashing.
+"""
+
+import dataclasses
+import itertools
+
+from brightvo_core.config import BrightVOConfig
+from brightvo_core.evaluation.report import evaluate
+from brightvo_core.evaluation.trajectory import Trajectory
+from brightvo_core.geometry import invert_transform
+from brightvo_core.pipeline import VioPipeline
+from brightvo_core.types import EstimatorStatus, ImuSample
+import numpy as np
+import pytest
+from simulated_drive import make_drive, NoisyTruthFrontend, run_pipeline
+
+S = 1_000_000_000
+
+
+def with_backend(config, **changes):
+    return dataclasses.replace(config, backend=dataclasses.replace(config.backend, **changes))
+
+
+@pytest.fixture(scope='module')
+def config():
+    return BrightVOConfig()
+
+
+@pytest.fixture(scope='module')
+def drive(config):
+    return make_drive(config, 60.0, seed=1)
+
+
+def run(config, drive, mode='fused', **frontend_options):
+    cfg = with_backend(config, mode=mode)
+    frontend = NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam, seed=5,
+                                  **frontend_options)
+    pipeline = VioPipeline(cfg, frontend)
+    return pipeline, run_pipeline(pipeline, drive)
+
+
+def trajectories(states, drive):
+    stamps = sorted(states)
+    est = Trajectory(np.stack([states[t].T_world_body for t in stamps]), stamps)
+    ref = Trajectory(np.stack([drive.truth[t] for t in stamps]), stamps)
+    return est, ref
+
+
+def truth_in_odom(states, drive):
+    """Ground truth expressed in the estimator's odom frame (anchored at the first state)."""
+    t0 = min(states)
+    T_truth_odom = drive.truth[t0] @ invert_transform(states[t0].T_world_body)
+    return {t: invert_transform(T_truth_odom) @ drive.truth[t] for t in states}
+
+
+@pytest.fixture(scope='module')
+def fused(config, drive):
+    return run(config, drive, 'fused')
+
+
+def test_fused_beats_vo_only_and_imu_only(config, drive, fused):
+    results = {'fused': evaluate(*trajectories(fused[1], drive))}
+    for mode in ('vo', 'imu'):
+        results[mode] = evaluate(*trajectories(run(config, drive, mode)[1], drive))
+    ate = {mode: r['ate_rmse_m'] for mode, r in results.items()}
+    assert ate['fused'] < 0.8 * ate['vo'], ate
+    assert ate['fused'] < 0.1 * ate['imu'], ate
+    assert results['fused']['kitti_t_rel_pct'] < results['vo']['kitti_t_rel_pct']
+
+
+def test_every_frame_after_the_first_gets_an_estimate(drive, fused):
+    pipeline, states = fused
+    assert len(states) == len(drive.frame_t_ns) - 1
+    assert pipeline.counters['resets'] == 0
+    statuses = [states[t].status for t in sorted(states)]
+    assert statuses[0] is EstimatorStatus.INITIALISING
+    assert statuses[-1] is EstimatorStatus.TRACKING
+
+
+def test_gravity_within_1_deg_and_accelerometer_bias_converges(drive, fused):
+    _, states = fused
+    truth = truth_in_odom(states, drive)
+    late = [t for t in sorted(states) if t > 30 * S]
+    for t in late:
+        up_est = states[t].T_world_body[:3, :3].T @ [0, 0, 1]
+        up_true = truth[t][:3, :3].T @ [0, 0, 1]
+        assert np.degrees(np.arccos(np.clip(up_est @ up_true, -1, 1))) < 1.0
+    # the vertical bias is observable from gravity at once; the horizontal ones only through
+    # turns (they trade against tilt), so they converge more slowly on a mostly planar drive
+    true_bias = drive.imu_truth.accel_bias_m_s2[-1]
+    start_error = np.linalg.norm(true_bias)  # the estimate starts at zero
+    final = states[late[-1]].accel_bias_m_s2
+    assert np.linalg.norm(final - true_bias) < 0.8 * start_error
+    for t in late:
+        i = int((t - drive.imu[0].t_ns) // (drive.imu[1].t_ns - drive.imu[0].t_ns))
+        assert abs(states[t].accel_bias_m_s2[2] - drive.imu_truth.accel_bias_m_s2[i][2]) < 0.005
+    gyro_error = states[late[-1]].gyro_bias_rad_s - drive.imu_truth.gyro_bias_rad_s[-1]
+    assert np.degrees(np.abs(gyro_error)).max() < 0.05
+
+
+def test_position_covariance_is_consistent(config, drive):
+    # An honest front end (white noise that its covariance describes): NEES ~ 3 for 3-D.
+    _, states = run(config, drive, 'fused', scale_walk_per_sqrt_s=0.0)
+    truth = truth_in_odom(states, drive)
+    nees = []
+    for t, state in states.items():
+        error = state.T_world_body[:3, 3] - truth[t][:3, 3]
+        nees.append(error @ np.linalg.solve(state.pose_covariance_ros[:3, :3], error))
+    assert 1.0 < np.mean(nees) < 9.0, np.mean(nees)
+
+
+def test_covariance_is_published_in_ros_order_and_grows_without_absolute_reference(fused):
+    _, states = fused
+    first, last = states[min(states)], states[max(states)]
+    for state in (first, last):
+        cov = state.pose_covariance_ros
+        np.testing.assert_allclose(cov, cov.T, atol=1e-12)
+        assert np.all(np.linalg.eigvalsh(cov) > 0)
+    # position (first block in ROS order) grows with distance; roll/pitch stay bounded
+    position_variance = [np.trace(s.pose_covariance_ros[:3, :3]) for s in (first, last)]
+    assert position_variance[1] > 10 * position_variance[0]
+    assert np.sqrt(last.pose_covariance_ros[3, 3]) < np.radians(1.0)
+
+
+_VO_ONLY = {}
+
+
+def run_vo_only_cache(drive):
+    if id(drive) not in _VO_ONLY:
+        _VO_ONLY[id(drive)] = run(BrightVOConfig(), drive, 'vo')[1]
+    return _VO_ONLY[id(drive)]
+
+
+def test_vo_only_without_any_imu(config, drive):
+    cfg = with_backend(config, mode='vo')
+    pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam))
+    states = {}
+    for frame in drive.frames():  # no IMU sample at all
+        state = pipeline.add_image(frame)
+        if state is not None:
+            states[frame.t_ns] = state
+    assert len(states) == len(drive.frame_t_ns) - 1
+    assert {s.status for s in states.values() if s.t_ns > 3 * S} == {EstimatorStatus.VO_ONLY}
+    assert evaluate(*trajectories(states, drive))['kitti_t_rel_pct'] < 5.0
+
+
+def test_imu_gap_falls_back_to_vo_and_reattaches(config, drive):
+    gap = (20 * S, 23 * S)
+    gappy = dataclasses.replace(drive, imu=[s for s in drive.imu
+                                            if not gap[0] < s.t_ns < gap[1]])
+    pipeline, states = run(config, gappy)
+    in_gap = [states[t].status for t in states if gap[0] + S // 5 < t < gap[1]]
+    after = [states[t].status for t in states if t > gap[1] + S]
+    assert set(in_gap) == {EstimatorStatus.VO_ONLY}
+    assert set(after) == {EstimatorStatus.TRACKING}
+    assert pipeline.counters['keyframes without IMU'] >= 29
+    assert pipeline.counters['resets'] == 0
+
+
+def test_short_vo_gap_is_bridged_by_imu_and_a_long_one_resets(config, drive):
+    short = set(drive.frame_t_ns[200:205].tolist())  # 0.5 s
+    pipeline, states = run(config, drive, drop=short)
+    assert all(states[t].status is EstimatorStatus.IMU_ONLY for t in short)
+    assert pipeline.counters['resets'] == 0
+    long_gap = set(drive.frame_t_ns[200:230].tolist())  # 3 s > max_imu_only_s
+    pipeline, states = run(config, drive, drop=long_gap)
+    assert pipeline.counters['reset: no visual motion for over 1.0 s'] == 1
+    assert max(states) == drive.frame_t_ns[-1]  # tracking resumed after the gap
+
+
+def test_bag_loop_resets_and_starts_again(config, drive):
+    short = drive.until(20.0)
+    cfg = with_backend(config, mode='fused')
+    pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam))
+    first = run_pipeline(pipeline, short)
+    second = run_pipeline(pipeline, short)  # the bag plays again from its start
+    assert pipeline.counters['reset: time went backwards'] == 1
+    assert len(second) >= len(first) - 1
+
+
+def test_vehicle_waiting_does_not_drift(drive, fused):
+    _, states = fused
+    speed = np.linalg.norm(drive.motion.sample(drive.frame_t_ns / 1e9).velocity_world_m_s,
+                           axis=1)
+    still = [t for t, v in zip(drive.frame_t_ns, speed, strict=True) if v == 0.0 and t in states]
+    assert len(still) > 40
+    # consecutive still frames: the published (odom) pose moves by less than 1 cm per second
+    # of waiting, and never jumps
+    runs = np.split(np.array(still), np.flatnonzero(np.diff(still) > S // 10 + 1) + 1)
+    checked = 0
+    for group in runs:
+        if len(group) >= 10:
+            odom = np.array([states[t].T_odom_body[:3, 3] for t in group])
+            assert np.linalg.norm(odom[-1] - odom[0]) < 0.01 * (group[-1] - group[0]) / S
+            assert np.linalg.norm(np.diff(odom, axis=0), axis=1).max() < 0.005
+            checked += 1
+    assert checked >= 2
+
+
+def test_odom_pose_is_continuous_and_close_to_the_estimate(drive, fused):
+    _, states = fused
+    stamps = sorted(states)
+    _, ref = trajectories(states, drive)
+    odom = Trajectory(np.stack([states[t].T_odom_body for t in stamps]), stamps)
+    steps_true = [invert_transform(drive.truth[a]) @ drive.truth[b]
+                  for a, b in itertools.pairwise(stamps)]
+    steps_odom = [invert_transform(a) @ b for a, b in itertools.pairwise(odom.poses)]
+    jump = max(np.linalg.norm(s[:3, 3] - t[:3, 3])
+               for s, t in zip(steps_odom, steps_true, strict=True))
+    assert jump < 0.1  # at up to 12 m/s: no step is off by more than 10 cm
+    assert evaluate(odom, ref)['kitti_t_rel_pct'] < evaluate(
+        *trajectories(run_vo_only_cache(drive), drive))['kitti_t_rel_pct']
+
+
+def test_failed_updates_recover_instead_of_stopping(config, drive):
+    # GTSAM's Cholesky path throws IndeterminantLinearSystem on this VO + IMU graph (QR does
+    # not): every failure must be absorbed by a re-seed, and tracking goes on.
+    short = drive.until(25.0)
+    cfg = with_backend(config, factorization='CHOLESKY')
+    pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam))
+    states = run_pipeline(pipeline, short)
+    assert pipeline.smoother.recoveries + pipeline.counters['resets'] > 0
+    assert EstimatorStatus.DEGRADED in {s.status for s in states.values()}
+    assert max(states) == short.frame_t_ns[-1]
+
+
+def test_bad_imu_samples_are_counted_not_fatal(config, drive):
+    cfg = with_backend(config, mode='fused')
+    pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam))
+    events = drive.events()[:3000]
+    for item in events:
+        if isinstance(item, ImuSample):
+            pipeline.add_imu(item)
+            pipeline.add_imu(item)  # duplicate
+            pipeline.add_imu(ImuSample(item.t_ns + 1, [0, 0, 1e3], [0, 0, 9.8]))  # absurd
+        else:
+            pipeline.add_image(item)
+    assert pipeline.imu.counts['duplicate timestamp'] > 1000
+    assert pipeline.imu.counts['out of sensor range'] > 1000
+    assert pipeline.smoother.initialised
+
+
+def test_imu_rate_propagation_follows_the_truth(config, drive, fused):
+    cfg = with_backend(config, mode='fused')
+    pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam))
+    errors = []
+    keyframe_truth = None
+    for item in drive.events()[:8000]:
+        if isinstance(item, ImuSample):
+            pipeline.add_imu(item)
+            state = pipeline.propagate()
+            if state is not None and keyframe_truth is not None:
+                T_true = drive.motion.sample([state.t_ns / 1e9]).T_world_body[0]
+                step_true = invert_transform(keyframe_truth[1]) @ T_true
+                step_est = invert_transform(keyframe_truth[0]) @ state.T_world_body
+                errors.append(np.linalg.norm(step_true[:3, 3] - step_est[:3, 3]))
+        else:
+            state = pipeline.add_image(item)
+            if state is not None:
+                keyframe_truth = (state.T_world_body, drive.truth[item.t_ns])
+    assert len(errors) > 5000
+    assert np.median(errors) < 0.02  # within 0.1 s of the last keyframe
+
+
+def test_a_pipeline_that_needs_a_front_end_says_so(config):
+    from brightvo_core.errors import EstimatorError
+
+    with pytest.raises(EstimatorError, match='needs a front end'):
+        VioPipeline(config, None)
