@@ -136,7 +136,114 @@ def add_info(sub):
     p.set_defaults(func=cmd_info)
 
 
-COMMANDS = (add_evaluate, add_info)
+def cmd_simulate(args):
+    from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
+    from tqdm import tqdm
+
+    spec = SimulationSpec(args.condition, args.duration, args.seed, args.scale,
+                          compress=args.compress).validate()
+    total = int(spec.duration_s * spec.camera_hz)
+    with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
+        summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
+                           overwrite=args.overwrite)
+    print(f'{args.out}: {summary["frames"]} frames {summary["width"]}x{summary["height"]}, '
+          f'{summary["imu_samples"]} IMU samples, bag {args.out}/sim.mcap')
+    return 0
+
+
+def add_simulate(sub):
+    from brightvo_core.datasets.simulator.render import CONDITIONS
+
+    p = sub.add_parser('simulate', help='generate a low-light street sequence with IMU',
+                       description='A KiC4R-like sequence without CARLA: rendered frames, '
+                                   'IMU, ground truth, KITTI layout and a ROS 2 bag.')
+    p.add_argument('--condition', choices=tuple(CONDITIONS), default='day')
+    p.add_argument('--duration', type=float, default=60.0, help='seconds (default 60)')
+    p.add_argument('--seed', type=int, default=1, help='drive, world and noise seed')
+    p.add_argument('--scale', type=float, default=1.0,
+                   help='image size relative to KITTI 1241x376 (default 1)')
+    p.add_argument('--compress', action='store_true', help='PNG CompressedImage in the bag')
+    p.add_argument('--out', required=True, help='output folder')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing output')
+    p.set_defaults(func=cmd_simulate)
+
+
+def cmd_run(args):
+    import dataclasses
+    from pathlib import Path
+
+    from brightvo_core import runner
+    from brightvo_core.config import BrightVOConfig, load_config
+    from brightvo_core.datasets.rosbag import BagReader
+    from tqdm import tqdm
+
+    config = load_config(args.config) if args.config else BrightVOConfig().validate()
+    config = runner.bag_extrinsics(args.bag, config)
+    out = Path(args.out or Path('runs') / Path(args.bag).stem)
+    with BagReader(args.bag) as bag:
+        t = config.topics
+        total = bag.message_count([name for name in (
+            t.image, t.image + '/compressed', t.right_image, t.right_image + '/compressed',
+            t.imu, t.ground_truth) if name in bag.topics])
+
+    def one_pass(mode, label):
+        cfg = dataclasses.replace(config, backend=dataclasses.replace(config.backend, mode=mode))
+        frontend = None if mode == 'imu' else runner.make_frontend(args.frontend, args.bag, cfg,
+                                                                   args.checkpoint)
+        with tqdm(total=total, unit='msg', desc=label) as bar:
+            return runner.run_pass(args.bag, cfg, frontend, lambda n: bar.update(n - bar.n))
+
+    fused = one_pass('fused', f'run {args.frontend} + IMU')
+    comparisons = {}
+    if not args.no_compare and not fused.interrupted:
+        comparisons['imu'] = one_pass('imu', 'compare: IMU only')
+        metric = getattr(runner.make_frontend(args.frontend, args.bag, config), 'metric', True)
+        comparisons['vo'] = (one_pass('vo', 'compare: VO only') if metric else
+                             {'error': f'the {args.frontend} front end has no metric scale '
+                                       'without IMU'})
+    runner.write_outputs(fused, config, out, args.bag)
+    metrics, timing = runner.summarise(fused, comparisons, config, args.frontend)
+    runner.write_json(out / 'metrics.json', metrics)
+    runner.write_json(out / 'timing.json', timing)
+    plotted = runner.plot_run(fused, out / 'trajectory.png', f'{Path(args.bag).name}: '
+                              f'{args.frontend} + IMU')
+    _print_run_summary(args, out, fused, metrics, timing, plotted)
+    return 0
+
+
+def _print_run_summary(args, out, fused, metrics, timing, plotted):
+    print(f'{args.bag}: {len(fused.states)} estimates at {timing["frames_per_s"]:.1f} frames/s'
+          f'{" (interrupted)" if fused.interrupted else ""}')
+    for key in ('fused', 'fused_odom', 'vo_only', 'imu_only'):
+        m = metrics.get(key)
+        if m and 'ate_rmse_m' in m:
+            t_rel = m.get('kitti_t_rel_pct')
+            t_rel = 'n/a' if t_rel is None or t_rel != t_rel else f'{t_rel:.2f} %'
+            print(f'  {key:<11} ATE {m["ate_rmse_m"]:8.3f} m   t_rel {t_rel}')
+        elif m:
+            print(f'  {key:<11} {m.get("error", "no figures")}')
+    print(f'results in {out}/ (trajectory.tum, odometry.mcap, metrics.json, timing.json'
+          f'{", trajectory.png" if plotted else ""})')
+
+
+def add_run(sub):
+    from brightvo_core.runner import FRONTENDS
+
+    p = sub.add_parser('run', help='estimate odometry over a ROS 2 bag',
+                       description='Stream a bag (camera + IMU) through the pipeline; write '
+                                   'the trajectory, an odometry bag, metrics and timings.')
+    p.add_argument('bag', help='.mcap / .db3 file or rosbag2 folder')
+    p.add_argument('--config', help='parameter YAML (e.g. config/sim.yaml)')
+    p.add_argument('--frontend', choices=FRONTENDS, default='geometric',
+                   help='front end (default geometric)')
+    p.add_argument('--checkpoint', help='network checkpoint for --frontend brightvo')
+    p.add_argument('--out', help='output folder (default runs/<bag name>)')
+    p.add_argument('--no-compare', action='store_true',
+                   help='skip the VO-only and IMU-only comparison passes')
+    p.set_defaults(func=cmd_run)
+
+
+COMMANDS = (add_evaluate, add_info, add_simulate, add_run)
 
 
 def build_parser():

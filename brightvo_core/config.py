@@ -40,6 +40,9 @@ class TopicsConfig:
 
     image: str = '/camera/image_raw'
     camera_info: str = '/camera/camera_info'
+    # the right camera of a stereo pair, used when the bag has it (classical front end)
+    right_image: str = '/camera/right/image_raw'
+    right_camera_info: str = '/camera/right/camera_info'
     imu: str = '/imu/data'
     gnss: str = '/gnss/fix'
     ground_truth: str = '/ground_truth/odom'
@@ -197,7 +200,9 @@ class BackendConfig:
     # pulling away: the mean specific force leaves its value at rest by more than this
     still_accel_change_m_s2: float = 0.04
     vo_min_sigma: float = 1e-4
-    max_imu_only_s: float = 1.0
+    # IMU propagation bridges visual gaps this long (a turn the camera cannot follow) before
+    # the pipeline gives up and resets
+    max_imu_only_s: float = 2.0
     max_speed_m_s: float = 80.0
     max_gyro_bias_rad_s: float = 0.5
     max_accel_bias_m_s2: float = 2.0

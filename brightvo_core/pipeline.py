@@ -63,6 +63,10 @@ class VioPipeline:
         self.mode = config.backend.mode
         if self.mode in ('fused', 'vo') and frontend is None:
             raise EstimatorError(f'backend.mode {self.mode!r} needs a front end')
+        if self.mode == 'vo' and not getattr(frontend, 'metric', True):
+            raise EstimatorError(f'the {frontend.name} front end measures translation '
+                                 'direction only; without IMU nothing gives the scale '
+                                 '(use backend.mode fused)')
         self.frontend = frontend if self.mode != 'imu' else None
         self.imu = ImuBuffer(config.imu)
         self.smoother = SlidingWindowSmoother(config)
@@ -134,7 +138,7 @@ class VioPipeline:
         window_ns = int(self.config.backend.init_window_s * 1e9)
         samples = self.imu.window(previous.t_ns - window_ns, previous.t_ns)
         vo_velocity = None
-        if relative is not None:
+        if relative is not None and relative.metric:
             T_body, _ = self.smoother.body_motion(relative)
             vo_velocity = T_body[:3, 3] / ((frame.t_ns - previous.t_ns) * 1e-9)
         if self.mode == 'fused' and relative is None:
@@ -163,6 +167,8 @@ class VioPipeline:
 
     def _track(self, previous, frame, relative):
         segment = self._imu_segment(previous.t_ns, frame.t_ns)
+        if relative is not None and not relative.metric and segment is None:
+            relative = None  # a direction needs the IMU for its length: treat as a VO gap
         if segment is None and relative is None:
             if self._last_vo_ns is None or (
                     frame.t_ns - self._last_vo_ns > self.config.backend.max_imu_only_s * 1e9):

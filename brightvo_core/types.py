@@ -52,12 +52,18 @@ IMAGE_ENCODINGS = ('mono8', 'mono16', 'rgb8')
 
 @dataclass(frozen=True)
 class ImageFrame:
-    """One camera image: mono8/mono16 (H, W) or rgb8 (H, W, 3), stamped at exposure time."""
+    """
+    One camera image: mono8/mono16 (H, W) or rgb8 (H, W, 3), stamped at exposure time.
+
+    ``right``: the simultaneous image of a stereo partner camera (same encoding and size),
+    when there is one.
+    """
 
     t_ns: int
     image: np.ndarray
     encoding: str = 'mono8'
     frame_id: str = 'camera'
+    right: np.ndarray | None = None
 
     def __post_init__(self):
         _check_time(self.t_ns)
@@ -69,6 +75,13 @@ class ImageFrame:
         if image.ndim != (3 if channels == 3 else 2) or (channels == 3 and image.shape[2] != 3):
             raise ValueError(f'image of shape {image.shape} does not match {self.encoding}')
         _set(self, 'image', image)
+        if self.right is not None:
+            right = _frozen(self.right, image.shape, 'right', dtype)
+            _set(self, 'right', right)
+
+    def with_right(self, right):
+        """Return this frame with its stereo partner's image attached."""
+        return ImageFrame(self.t_ns, self.image, self.encoding, self.frame_id, right)
 
     @property
     def height(self):
@@ -92,6 +105,8 @@ class CameraIntrinsics:
     distortion_model: str = 'plumb_bob'
     distortion: tuple = ()
     frame_id: str = 'camera'
+    # stereo: the right camera sits baseline_m along this camera's x axis (0: monocular)
+    baseline_m: float = 0.0
 
     def __post_init__(self):
         if self.width <= 0 or self.height <= 0:
@@ -181,14 +196,17 @@ class RelativePose:
     """
     Front-end output: camera motion T_cprev_ccur between two frames.
 
-    The covariance is in GTSAM tangent order [rotation, translation] because its only consumer
-    is the smoother.
+    The covariance is in GTSAM tangent order [rotation, translation] (perturbation at
+    T_cprev_ccur) because its only consumer is the smoother. ``metric`` False: a monocular
+    front end knows the translation's direction only; the translation is then a unit vector
+    and its covariance describes the direction (the smoother takes the length from the IMU).
     """
 
     t_prev_ns: int
     t_cur_ns: int
     T_cprev_ccur: np.ndarray
     covariance_rot_trans: np.ndarray
+    metric: bool = True
 
     def __post_init__(self):
         _check_time(self.t_prev_ns, 't_prev_ns')

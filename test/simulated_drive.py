@@ -86,7 +86,7 @@ class Drive:
         return [ImageFrame(int(t), _BLANK) for t in self.frame_t_ns]
 
     def until(self, t_s):
-        """The same drive cut at t_s seconds."""
+        """Return the same drive, cut at t_s seconds."""
         end = int(t_s * 1e9)
         return Drive(self.motion, self.frame_t_ns[self.frame_t_ns < end], self.truth,
                      [s for s in self.imu if s.t_ns < end], self.imu_truth)

@@ -81,9 +81,11 @@ def initial_state(imu_samples, T_body_imu, backend, vo_velocity_body=None):
         return InitialState(R_world_body, np.zeros(3), gyro, np.zeros(3), True,
                             backend.prior_roll_pitch_sigma_rad, backend.prior_velocity_sigma_m_s,
                             backend.prior_gyro_bias_sigma_rad_s)
-    velocity = (R_world_body @ vo_velocity_body if vo_velocity_body is not None
-                else np.zeros(3))
+    if vo_velocity_body is not None:
+        velocity, velocity_sigma = R_world_body @ vo_velocity_body, \
+            backend.moving_start_velocity_sigma_m_s
+    else:  # moving, and no metric camera motion: the speed is anybody's guess at first
+        velocity, velocity_sigma = np.zeros(3), backend.max_speed_m_s / 2
     return InitialState(R_world_body, velocity, np.zeros(3), np.zeros(3), False,
-                        10 * backend.prior_roll_pitch_sigma_rad,
-                        backend.moving_start_velocity_sigma_m_s,
+                        10 * backend.prior_roll_pitch_sigma_rad, velocity_sigma,
                         backend.max_gyro_bias_rad_s / 5)

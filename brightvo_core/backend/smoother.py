@@ -116,6 +116,33 @@ class SlidingWindowSmoother:
         Ad = self._cam_to_body_adjoint
         return T_body, Ad @ relative_pose.covariance_rot_trans @ Ad.T
 
+    def direction_only_motion(self, relative_pose, T_predicted):
+        """
+        Turn a monocular (direction-only) camera motion into a body motion for the graph.
+
+        The body translation is s u + (I - R) p: u the camera's translation direction in the
+        body frame, p the camera's lever arm, s unknown. s is set from the IMU prediction and
+        left free (a huge variance along u); across u the variance is the direction's,
+        scaled by s. So the camera constrains rotation and direction, the IMU the length.
+        """
+        T_bc = self.T_body_cam
+        R_bc, p = T_bc[:3, :3], T_bc[:3, 3]
+        T_body, cov_body = self.body_motion(relative_pose)
+        R_body = T_body[:3, :3]
+        u = R_bc @ relative_pose.T_cprev_ccur[:3, 3]
+        u /= max(np.linalg.norm(u), 1e-12)
+        lever = p - R_body @ p
+        s = max(0.0, float(u @ (T_predicted[:3, 3] - lever)))
+        T_body[:3, 3] = s * u + lever
+        direction_var = float(np.mean(np.diag(relative_pose.covariance_rot_trans)[3:]))
+        along = np.outer(u, u)
+        cov_t = (s ** 2 * direction_var * (np.eye(3) - along)
+                 + (10.0 + s) ** 2 * along)  # the length: free, the IMU decides
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = cov_body[:3, :3]
+        cov[3:, 3:] = R_body.T @ cov_t @ R_body  # into the tangent at T_body
+        return T_body, cov
+
     def add_keyframe(self, t_ns, imu_segment=None, relative_pose=None, still=False,
                      settled=False):
         """
@@ -140,8 +167,14 @@ class SlidingWindowSmoother:
             graph.add(gtsam.BetweenFactorConstantBias(B(k - 1), B(k),
                                                       gtsam.imuBias.ConstantBias(),
                                                       noise.bias_walk(self.imu_config, dt_s)))
+        if relative_pose is not None and not relative_pose.metric and pim is None:
+            relative_pose = None  # a direction without IMU to scale it cannot place X(k)
         if relative_pose is not None:
-            T_body, cov_body = self.body_motion(relative_pose)
+            if relative_pose.metric:
+                T_body, cov_body = self.body_motion(relative_pose)
+            else:
+                T_predicted = invert_transform(last.nav.pose().matrix()) @ pose.matrix()
+                T_body, cov_body = self.direction_only_motion(relative_pose, T_predicted)
             graph.add(gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
                                                noise.pose_from_covariance(
                                                    cov_body, self.backend.vo_min_sigma)))

@@ -128,12 +128,16 @@ def camera_info_from_msg(msg):
     """sensor_msgs/CameraInfo -> CameraIntrinsics (from K; D kept as given)."""
     k = _finite(msg.k, 'sensor_msgs/CameraInfo', 'k')
     d = _finite(msg.d, 'sensor_msgs/CameraInfo', 'd')
+    p = _finite(msg.p, 'sensor_msgs/CameraInfo', 'p')
     if k.size != 9 or k[0] <= 0 or k[4] <= 0:
         raise DatasetError('sensor_msgs/CameraInfo.k: no valid camera matrix (uncalibrated '
                            'camera?)')
+    # a right camera's P has Tx = -fx * baseline (the ROS stereo convention)
+    baseline = float(-p[3] / p[0]) if p.size == 12 and p[0] > 0 else 0.0
     try:
         return CameraIntrinsics(int(msg.width), int(msg.height), k[0], k[4], k[2], k[5],
-                                msg.distortion_model, tuple(d), msg.header.frame_id)
+                                msg.distortion_model, tuple(d), msg.header.frame_id,
+                                max(baseline, 0.0))
     except ValueError as err:
         raise DatasetError(f'sensor_msgs/CameraInfo: {err}') from err
 
@@ -253,8 +257,13 @@ class MessageEncoder:
                          data=png.reshape(-1))
 
     def camera_info(self, t_ns, intrinsics):
-        """Build a sensor_msgs/CameraInfo (rectified pinhole P, identity R)."""
+        """
+        Build a sensor_msgs/CameraInfo (rectified pinhole P, identity R).
+
+        A stereo right camera (baseline_m > 0) gets Tx = -fx * baseline in P, as ROS has it.
+        """
         fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+        tx = -fx * intrinsics.baseline_m
         roi = self._new('sensor_msgs/msg/RegionOfInterest', x_offset=0, y_offset=0, height=0,
                         width=0, do_rectify=False)
         return self._new(
@@ -264,7 +273,7 @@ class MessageEncoder:
             d=np.array(intrinsics.distortion, dtype=float),
             k=np.array([fx, 0, cx, 0, fy, cy, 0, 0, 1], dtype=float),
             r=np.eye(3).reshape(-1),
-            p=np.array([fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0], dtype=float),
+            p=np.array([fx, 0, cx, tx, 0, fy, cy, 0, 0, 0, 1, 0], dtype=float),
             binning_x=0, binning_y=0, roi=roi)
 
     def imu(self, sample, gyro_variance=0.0, accel_variance=0.0):

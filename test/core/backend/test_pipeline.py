@@ -181,9 +181,9 @@ def test_short_vo_gap_is_bridged_by_imu_and_a_long_one_resets(config, drive):
     pipeline, states = run(config, drive, drop=short)
     assert all(states[t].status is EstimatorStatus.IMU_ONLY for t in short)
     assert pipeline.counters['resets'] == 0
-    long_gap = set(drive.frame_t_ns[200:230].tolist())  # 3 s > max_imu_only_s
+    long_gap = set(drive.frame_t_ns[200:240].tolist())  # 4 s > max_imu_only_s
     pipeline, states = run(config, drive, drop=long_gap)
-    assert pipeline.counters['reset: no visual motion for over 1.0 s'] == 1
+    assert pipeline.counters['reset: no visual motion for over 2.0 s'] == 1
     assert max(states) == drive.frame_t_ns[-1]  # tracking resumed after the gap
 
 

@@ -1,0 +1,207 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Simulate a whole sequence and write it the way datasets come: KITTI layout plus IMU, and a bag.
+
+Output folder (the KiC4R layout, see docs/datasets.md)::
+
+    sequences/00/image_0/000000.png ...   mono8 frames, left camera
+    sequences/00/image_1/000000.png ...   right camera (stereo, 0.54 m baseline as KITTI)
+    sequences/00/times.txt                frame times (s)
+    sequences/00/calib.txt                P0, P1 (KITTI projections) and T_cam_imu rows
+    sequences/00/imu.txt                  t_s gyro(3) rad/s accel(3) m/s^2, IMU frame
+    poses/00.txt                          KITTI poses of the camera in the first camera frame
+    sim.mcap                              the same as a ROS 2 bag (with ground truth and TF)
+
+The whole folder is written under a temporary name and appears complete or not at all.
+"""
+
+import dataclasses
+from dataclasses import asdict, dataclass
+import json
+from pathlib import Path
+
+from brightvo_core.config import ImuConfig
+from brightvo_core.datasets.rosbag import BagWriter
+from brightvo_core.datasets.simulator.imu import simulate_imu
+from brightvo_core.datasets.simulator.motion import car_drive
+from brightvo_core.datasets.simulator.render import CONDITIONS, Renderer
+from brightvo_core.datasets.simulator.world import build_world
+from brightvo_core.errors import DatasetError
+from brightvo_core.evaluation.trajectory import ns_to_seconds_str
+from brightvo_core.fileio import atomic_output
+from brightvo_core.geometry import invert_transform, make_transform, R_BODY_OPTICAL
+from brightvo_core.types import CameraIntrinsics, ImageFrame, OdometrySample, StampedTransform
+import cv2
+import numpy as np
+
+# KITTI's grey camera: 1241 x 376, f = 718.856 px, 1.65 m above the road
+KITTI_INTRINSICS = CameraIntrinsics(1241, 376, 718.856, 718.856, 607.1928, 185.2157,
+                                    frame_id='camera_optical')
+T_BODY_CAM = make_transform(R_BODY_OPTICAL, [1.0, 0.0, 1.65])
+STEREO_BASELINE_M = 0.54
+T_BODY_CAM_RIGHT = T_BODY_CAM @ make_transform(np.eye(3), [STEREO_BASELINE_M, 0.0, 0.0])
+T_BODY_IMU = np.eye(4)
+START_NS = 1_000_000_000  # stamps start at 1 s, so no message has a zero stamp
+TOPICS = {'image': '/camera/image_raw', 'camera_info': '/camera/camera_info',
+          'right_image': '/camera/right/image_raw',
+          'right_camera_info': '/camera/right/camera_info', 'imu': '/imu/data',
+          'ground_truth': '/ground_truth/odom', 'tf_static': '/tf_static'}
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """What to simulate; every field has the default a user gets from `brightvo simulate`."""
+
+    condition: str = 'day'
+    duration_s: float = 60.0
+    seed: int = 1
+    scale: float = 1.0  # image size relative to KITTI's 1241 x 376
+    camera_hz: float = 10.0
+    imu_hz: float = 200.0
+    compress: bool = False
+    stereo: bool = True
+
+    def validate(self):
+        if self.condition not in CONDITIONS:
+            raise DatasetError(f'unknown condition {self.condition!r} '
+                               f'(one of {", ".join(CONDITIONS)})')
+        if not (1.0 <= self.duration_s <= 3600.0):
+            raise DatasetError(f'duration {self.duration_s} s outside 1..3600 s')
+        if not (0.1 <= self.scale <= 1.0):
+            raise DatasetError(f'scale {self.scale} outside 0.1..1')
+        return self
+
+    @property
+    def intrinsics(self):
+        k = KITTI_INTRINSICS
+        s = self.scale
+        return CameraIntrinsics(round(k.width * s), round(k.height * s), k.fx * s,
+                                k.fy * s, k.cx * s, k.cy * s, frame_id=k.frame_id)
+
+
+def _calib_rows(intrinsics):
+    K = intrinsics.K
+    P0 = np.hstack([K, np.zeros((3, 1))])
+    P1 = P0.copy()
+    P1[0, 3] = -intrinsics.fx * STEREO_BASELINE_M
+    T_cam_imu = invert_transform(T_BODY_CAM) @ T_BODY_IMU
+
+    def row(name, matrix):
+        return f'{name}: ' + ' '.join(f'{v:.12e}' for v in matrix.reshape(-1)) + '\n'
+
+    return row('P0', P0) + row('P1', P1) + row('T_cam_imu', T_cam_imu[:3])
+
+
+def simulate(spec, out_dir, progress=None, overwrite=False):
+    """
+    Simulate ``spec`` into ``out_dir``; returns a summary dict.
+
+    ``progress``: an optional callable taking the number of frames done, for a progress bar.
+    """
+    spec.validate()
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not overwrite:
+        raise DatasetError(f'{out_dir}: exists already (use --overwrite to replace it)')
+    motion = car_drive(spec.duration_s, seed=spec.seed)
+    imu, _ = simulate_imu(motion, ImuConfig(), spec.imu_hz, T_BODY_IMU, seed=spec.seed + 1,
+                          t0_ns=START_NS, initial_gyro_bias_rad_s=(0.004, -0.003, 0.006),
+                          initial_accel_bias_m_s2=(0.03, -0.02, 0.04))
+    intrinsics = spec.intrinsics
+    renderer = Renderer(build_world(motion, spec.seed), intrinsics,
+                        CONDITIONS[spec.condition], seed=spec.seed + 2)
+    frame_dt_ns = round(1e9 / spec.camera_hz)
+    n_frames = int(spec.duration_s * 1e9 // frame_dt_ns)
+    with atomic_output(out_dir) as tmp:
+        seq = tmp / 'sequences' / '00'
+        (seq / 'image_0').mkdir(parents=True)
+        (seq / 'image_1').mkdir()
+        (tmp / 'poses').mkdir()
+        with BagWriter(tmp / 'sim.mcap') as bag:
+            _write_static(bag, intrinsics)
+            stats = _write_frames(spec, motion, imu, renderer, bag, seq, tmp, n_frames,
+                                  frame_dt_ns, progress)
+        (seq / 'calib.txt').write_text(_calib_rows(intrinsics))
+        (seq / 'imu.txt').write_text(
+            '# t_s gyro_x gyro_y gyro_z (rad/s) accel_x accel_y accel_z (m/s^2), IMU frame\n'
+            + ''.join(f'{ns_to_seconds_str(s.t_ns)} '
+                      + ' '.join(f'{v:.9f}' for v in (*s.gyro_rad_s, *s.accel_m_s2)) + '\n'
+                      for s in imu))
+        summary = {'spec': asdict(spec), 'frames': n_frames, 'imu_samples': len(imu),
+                   'width': intrinsics.width, 'height': intrinsics.height, **stats}
+        (tmp / 'simulation.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return summary
+
+
+def _right_intrinsics(intrinsics):
+    return dataclasses.replace(intrinsics, frame_id='camera_right_optical',
+                               baseline_m=STEREO_BASELINE_M)
+
+
+def _write_static(bag, intrinsics):
+    tf = [StampedTransform(START_NS, 'base_link', intrinsics.frame_id, T_BODY_CAM),
+          StampedTransform(START_NS, 'base_link', 'camera_right_optical', T_BODY_CAM_RIGHT),
+          StampedTransform(START_NS, 'base_link', 'imu', T_BODY_IMU)]
+    bag.write(TOPICS['tf_static'], START_NS, bag.encoder.tf(tf))
+
+
+def _write_image(bag, spec, topic, frame):
+    if spec.compress:
+        bag.write(topic + '/compressed', frame.t_ns, bag.encoder.compressed_image(frame))
+    else:
+        bag.write(topic, frame.t_ns, bag.encoder.image(frame))
+
+
+def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_dt_ns,
+                  progress):
+    enc = bag.encoder
+    times, poses, mean_levels = [], [], []
+    imu_next = 0
+    T_cam0_world = None
+    for i in range(n_frames):
+        t_ns = START_NS + i * frame_dt_ns
+        while imu_next < len(imu) and imu[imu_next].t_ns <= t_ns:
+            sample = imu[imu_next]
+            bag.write(TOPICS['imu'], sample.t_ns, enc.imu(sample))
+            imu_next += 1
+        truth = motion.sample([(t_ns - START_NS) / 1e9])
+        T_world_body = truth.T_world_body[0]
+        T_world_cam = T_world_body @ T_BODY_CAM
+        speed = float(np.linalg.norm(truth.velocity_world_m_s[0]))
+        image = renderer.render(T_world_cam, T_world_body, speed)
+        cv2.imwrite(str(seq / 'image_0' / f'{i:06d}.png'), image)
+        left = ImageFrame(t_ns, image, 'mono8', KITTI_INTRINSICS.frame_id)
+        _write_image(bag, spec, TOPICS['image'], left)
+        bag.write(TOPICS['camera_info'], t_ns, enc.camera_info(t_ns, spec.intrinsics))
+        if spec.stereo:
+            right = renderer.render(T_world_body @ T_BODY_CAM_RIGHT, T_world_body, speed)
+            cv2.imwrite(str(seq / 'image_1' / f'{i:06d}.png'), right)
+            _write_image(bag, spec, TOPICS['right_image'],
+                         ImageFrame(t_ns, right, 'mono8', 'camera_right_optical'))
+            bag.write(TOPICS['right_camera_info'], t_ns,
+                      enc.camera_info(t_ns, _right_intrinsics(spec.intrinsics)))
+        bag.write(TOPICS['ground_truth'], t_ns, enc.odometry_sample(OdometrySample(
+            t_ns, T_world_body, truth.velocity_world_m_s[0], 'world', 'base_link')))
+        T_cam0_world = T_cam0_world if T_cam0_world is not None else invert_transform(
+            T_world_cam)
+        poses.append(T_cam0_world @ T_world_cam)
+        times.append(ns_to_seconds_str(t_ns - START_NS))
+        mean_levels.append(float(image.mean()))
+        if progress:
+            progress(i + 1)
+    (seq / 'times.txt').write_text(''.join(f'{t}\n' for t in times))
+    (root / 'poses' / '00.txt').write_text(''.join(
+        ' '.join(f'{v:.9e}' for v in T[:3].reshape(-1)) + '\n' for T in poses))
+    return {'mean_grey_level': float(np.mean(mean_levels))}

@@ -1,0 +1,110 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Stereo classical front end: metric motion from a rectified stereo pair and the next left image.
+
+Corners of the previous left image are matched into its right image by KLT along the
+epipolar line (rectified: same row); their disparity gives depth Z = f B / d. The same corners
+are tracked into the current left image, and PnP with RANSAC on (3-D point, 2-D track) gives the
+metric camera motion. Like the monocular front end it enhances contrast (CLAHE), checks inlier
+counts and inflates its covariance as the image gets dark or inliers few.
+"""
+
+from brightvo_core.frontends.geometric import GeometricConfig, GeometricFrontend
+from brightvo_core.geometry import invert_transform, make_transform
+from brightvo_core.types import RelativePose
+import cv2
+import numpy as np
+
+_MIN_DISPARITY_PX = 0.5
+_MAX_ROW_ERROR_PX = 1.0
+
+
+class StereoFrontend(GeometricFrontend):
+    """RelativePoseEstimator on frames that carry their right image (ImageFrame.right)."""
+
+    name = 'stereo'
+    metric = True
+
+    def __init__(self, intrinsics, baseline_m, config=None, translation_sigma_m=0.01,
+                 translation_fraction=0.01):
+        # PnP on metric points pins the rotation far better than the essential matrix: on
+        # simulated day and night drives the errors were 0.3-0.6 mrad per frame pair
+        super().__init__(intrinsics, config or GeometricConfig(rotation_sigma_rad=0.001))
+        if not baseline_m > 0:
+            raise ValueError(f'stereo needs a positive baseline, got {baseline_m}')
+        self.baseline_m = float(baseline_m)
+        self.translation_sigma_m = translation_sigma_m
+        self.translation_fraction = translation_fraction
+        self.counters.update({'no right image': 0, 'pnp failed': 0})
+
+    def estimate(self, previous, current):
+        if previous.right is None:
+            self.counters['no right image'] += 1
+            return None
+        prev_left = self._enhanced(previous)
+        prev_right = self._enhance_array(previous.right)
+        cur_left = self._enhanced(current)
+        self._cache = (current.t_ns, cur_left)
+        tracks = self._track(prev_left, cur_left)
+        if tracks is None:
+            return None
+        p0, p1 = tracks
+        points, keep = self._triangulate(prev_left, prev_right, p0)
+        if keep.sum() < self.config.min_inliers:
+            self.counters['too few inliers'] += 1
+            return None
+        darkness = max(1.0, self.config.dark_level / max(float(previous.image.mean()), 1.0))
+        return self._pnp(previous, current, points, p1[keep], darkness)
+
+    def _enhance_array(self, grey):
+        if grey.dtype != np.uint8:
+            grey = (grey >> 8).astype(np.uint8)
+        return self._clahe.apply(cv2.GaussianBlur(grey, (3, 3), 0))
+
+    def _triangulate(self, left, right, p0):
+        """3-D points (previous left camera frame) of the corners that match across."""
+        pts = p0.reshape(-1, 1, 2).astype(np.float32)
+        guess = pts.copy()
+        guess[:, 0, 0] -= 5.0  # a nudge towards the right image's smaller x
+        p_right, ok, _ = cv2.calcOpticalFlowPyrLK(left, right, pts, guess, winSize=(21, 11),
+                                                  maxLevel=3,
+                                                  flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        p_right = p_right[:, 0].astype(np.float64)
+        disparity = p0[:, 0] - p_right[:, 0]
+        keep = ((ok[:, 0] == 1) & (np.abs(p_right[:, 1] - p0[:, 1]) < _MAX_ROW_ERROR_PX)
+                & (disparity > _MIN_DISPARITY_PX))
+        z = self.fx * self.baseline_m / np.where(keep, disparity, 1.0)
+        K = self.K
+        x = (p0[:, 0] - K[0, 2]) / K[0, 0] * z
+        y = (p0[:, 1] - K[1, 2]) / K[1, 1] * z
+        return np.stack([x, y, z], axis=1)[keep], keep
+
+    def _pnp(self, previous, current, points, p1, darkness):
+        ok, rvec, tvec, inliers = cv2.solvePnPRansac(
+            points, p1, self.K, None, iterationsCount=200,
+            reprojectionError=2.0 * self.config.ransac_threshold_px, confidence=0.999,
+            flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok or inliers is None or len(inliers) < self.config.min_inliers:
+            self.counters['pnp failed'] += 1
+            return None
+        R, _ = cv2.Rodrigues(rvec)
+        T = invert_transform(make_transform(R, tvec.reshape(3)))  # PnP gives T_ccur_cprev
+        n = len(inliers)
+        step = np.linalg.norm(T[:3, 3])
+        sigma_t = np.hypot(self.translation_sigma_m,
+                           self.translation_fraction * step) * self._inflation(n, darkness)
+        return RelativePose(previous.t_ns, current.t_ns, T,
+                            self._covariance(n, darkness, sigma_t), metric=True)
