@@ -195,7 +195,10 @@ def cmd_run(args):
 
     fused = one_pass('fused', f'run {args.frontend} + IMU')
     comparisons = {}
-    if not args.no_compare and not fused.interrupted:
+    has_imu = fused.counters.get('imu received', 0) > 0
+    if not has_imu:
+        print(f'{args.bag}: no IMU samples on {config.topics.imu}: camera only (VO chaining)')
+    if not args.no_compare and not fused.interrupted and has_imu:
         comparisons['imu'] = one_pass('imu', 'compare: IMU only')
         metric = getattr(runner.make_frontend(args.frontend, args.bag, config), 'metric', True)
         comparisons['vo'] = (one_pass('vo', 'compare: VO only') if metric else
@@ -243,7 +246,49 @@ def add_run(sub):
     p.set_defaults(func=cmd_run)
 
 
-COMMANDS = (add_evaluate, add_info, add_simulate, add_run)
+def cmd_convert(args):
+    from brightvo_core.datasets.convert import convert_sequence
+    from brightvo_core.datasets.kitti import KittiSequence
+    from tqdm import tqdm
+
+    if args.dataset == 'kitti':
+        if args.raw:
+            raise BrightVOError('--raw (KITTI raw OXTS as IMU and GNSS) is not supported yet; '
+                                'convert the odometry sequence without it')
+        sequence = KittiSequence(args.odometry, args.sequence, args.camera)
+    else:
+        sequence = KittiSequence(args.root, args.sequence, 0)
+    with tqdm(total=len(sequence), unit='frame', desc=f'convert {args.dataset}') as bar:
+        counts = convert_sequence(sequence, args.out, compress=args.compress,
+                                  overwrite=args.overwrite,
+                                  progress=lambda n: bar.update(n - bar.n))
+    print(f'{args.out}: ' + ', '.join(f'{topic} {n}' for topic, n in sorted(counts.items())))
+    return 0
+
+
+def add_convert(sub):
+    p = sub.add_parser('convert', help='convert a dataset sequence to a ROS 2 bag',
+                       description='KITTI odometry or KiC4R (KITTI layout + imu.txt) to a '
+                                   'ROS 2 bag (.mcap, .db3 or a rosbag2 folder).')
+    kinds = p.add_subparsers(dest='dataset', required=True, metavar='DATASET')
+    kitti = kinds.add_parser('kitti', help='KITTI odometry layout')
+    kitti.add_argument('--odometry', required=True, help='root holding sequences/ and poses/')
+    kitti.add_argument('--sequence', required=True, help='sequence id, e.g. 06')
+    kitti.add_argument('--camera', type=int, choices=(0, 2), default=0,
+                       help='left camera: 0 (grey, with 1 as its stereo partner) or 2 (colour)')
+    kitti.add_argument('--raw', help='KITTI raw drive folder for IMU/GNSS (not supported yet)')
+    kic4r = kinds.add_parser('kic4r', help='KiC4R layout (KITTI + imu.txt), also simulator '
+                                           'output')
+    kic4r.add_argument('root', help='root holding sequences/ and poses/')
+    kic4r.add_argument('--sequence', default='00')
+    for q in (kitti, kic4r):
+        q.add_argument('--out', required=True, help='OUT.mcap, OUT.db3 or a folder')
+        q.add_argument('--compress', action='store_true', help='PNG CompressedImage')
+        q.add_argument('--overwrite', action='store_true', help='replace an existing output')
+        q.set_defaults(func=cmd_convert)
+
+
+COMMANDS = (add_evaluate, add_info, add_simulate, add_run, add_convert)
 
 
 def build_parser():

@@ -28,7 +28,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # Only the project's own sources: a virtual environment inside the checkout must not be linted.
-SOURCES = ['brightvo_core', 'brightvo_ros', 'test', 'launch', 'examples', 'setup.py']
+SOURCES = ['brightvo_core', 'brightvo_ros', 'test', 'launch', 'examples', 'benchmarks', 'setup.py']
 HEADER = [
     '# Licensed under the Apache License, Version 2.0 (the "License");',
     '# you may not use this file except in compliance with the License.',

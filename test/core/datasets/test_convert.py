@@ -1,0 +1,169 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""`brightvo convert`: KITTI odometry (real frames from ../shared) and KiC4R (simulated)."""
+
+from brightvo_core.cli import main
+from brightvo_core.datasets.convert import convert_sequence
+from brightvo_core.datasets.kitti import KittiSequence, read_imu_file
+from brightvo_core.datasets.rosbag import BagReader
+from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
+from brightvo_core.errors import DatasetError
+from brightvo_core.evaluation.trajectory import read_kitti, read_times
+from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample, OdometrySample
+import cv2
+import numpy as np
+import pytest
+
+IDENTITY = '1 0 0 0 0 1 0 0 0 0 1 0'
+P_ROW = '718.856 0 607.1928 0 0 718.856 185.2157 0 0 0 1 0'
+
+
+def read_back(path):
+    values = {}
+    with BagReader(path) as bag:
+        for message in bag.messages():
+            values.setdefault(message.topic, []).append(message.value)
+    return values
+
+
+def test_real_kitti_snippet_converts_with_counts_intrinsics_and_stamps(kitti_head, tmp_path):
+    out = tmp_path / 'kitti01.mcap'
+    assert main(['convert', 'kitti', '--odometry', str(kitti_head), '--sequence', '01',
+                 '--out', str(out)]) == 0
+    values = read_back(out)
+    assert len(values['/camera/image_raw']) == 51
+    assert len(values['/camera/right/image_raw']) == 51
+    assert len(values['/ground_truth/odom']) == 51
+    left, right = values['/camera/camera_info'][0], values['/camera/right/camera_info'][0]
+    assert (left.fx, left.cx, left.cy) == (718.856, 607.1928, 185.2157)
+    assert (left.width, left.height) == (1241, 376)
+    assert right.baseline_m == pytest.approx(386.1448 / 718.856)
+    stamps = [f.t_ns for f in values['/camera/image_raw']]
+    np.testing.assert_array_equal(stamps, read_times(kitti_head / 'sequences/01/times.txt'))
+    image = values['/camera/image_raw'][7].image
+    original = cv2.imread(str(kitti_head / 'sequences/01/image_0/000007.png'),
+                          cv2.IMREAD_UNCHANGED)
+    np.testing.assert_array_equal(image, original)
+    np.testing.assert_allclose(values['/ground_truth/odom'][0].T_world_body, np.eye(4),
+                               atol=1e-6)
+    # KITTI poses are camera poses (z forward, x right); ground truth is base_link (REP-103:
+    # x forward, y left), so body x = camera z and body y = -camera x
+    camera = read_kitti(kitti_head / 'poses' / '01.txt').poses[-1][:3, 3]
+    body = values['/ground_truth/odom'][-1].T_world_body[:3, 3]
+    np.testing.assert_allclose(body, [camera[2], -camera[0], -camera[1]], atol=1e-6)
+    with pytest.raises(SystemExit):
+        main(['convert', 'kitti', '--odometry', str(kitti_head), '--sequence', '01',
+              '--camera', '1', '--out', str(tmp_path / 'x.mcap')])
+
+
+def make_kitti(root, n=4, times=None, calib=None, poses=True, missing=()):
+    seq = root / 'sequences' / '05'
+    (seq / 'image_0').mkdir(parents=True)
+    for i in range(n):
+        if i not in missing:
+            image = np.full((20, 30), 10 * i, np.uint8)
+            cv2.imwrite(str(seq / 'image_0' / f'{i:06d}.png'), image)
+    (seq / 'times.txt').write_text(times if times is not None else
+                                   ''.join(f'{0.1 * i:.6f}\n' for i in range(n)))
+    (seq / 'calib.txt').write_text(calib if calib is not None else f'P0: {P_ROW}\n')
+    if poses:
+        (root / 'poses').mkdir()
+        (root / 'poses' / '05.txt').write_text(''.join(f'{IDENTITY}\n' for _ in range(n)))
+    return root
+
+
+def test_synthetic_kitti_layout_converts(tmp_path):
+    root = make_kitti(tmp_path / 'kitti')
+    counts = convert_sequence(KittiSequence(root, '05'), tmp_path / 'out')
+    assert counts['/camera/image_raw'] == 4 and counts['/ground_truth/odom'] == 4
+    assert '/imu/data' not in counts and '/camera/right/image_raw' not in counts
+    values = read_back(tmp_path / 'out')
+    assert values['/camera/image_raw'][3].image.max() == 30
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'times': '0.0\n0.1\n'}, r'times\.txt: 2 timestamps for 4 images'),
+    ({'times': '0.0\n0.1\n0.05\n0.3\n'}, r'times\.txt:3: .*does not increase'),
+    ({'calib': f'P1: {P_ROW}\n'}, r'calib\.txt: no P0 row'),
+    ({'calib': 'P0: 1 2 3\n'}, r'calib\.txt:1: row P0 has 3 values'),
+])
+def test_bad_kitti_layouts_name_file_and_line(tmp_path, kwargs, message):
+    root = make_kitti(tmp_path / 'kitti', **kwargs)
+    with pytest.raises(DatasetError, match=message):
+        KittiSequence(root, '05')
+
+
+def test_missing_image_named_in_times_fails_without_a_half_written_bag(tmp_path):
+    root = make_kitti(tmp_path / 'kitti', n=4, missing=(2,))
+    (root / 'sequences/05/image_0/000003.png').rename(root / 'sequences/05/image_0/000002.png')
+    cv2.imwrite(str(root / 'sequences/05/image_0/000003.png'), np.zeros((1, 1)))
+    (root / 'sequences/05/image_0/000003.png').write_bytes(b'not a png')
+    with pytest.raises(DatasetError, match=r'000003\.png: missing or not a readable image'):
+        convert_sequence(KittiSequence(root, '05'), tmp_path / 'out.mcap')
+    assert not (tmp_path / 'out.mcap').exists()
+    assert [p.name for p in tmp_path.iterdir()] == ['kitti']
+
+
+def test_missing_sequence_folder(tmp_path):
+    with pytest.raises(DatasetError, match='no such sequence folder'):
+        KittiSequence(tmp_path, '07')
+
+
+@pytest.fixture(scope='module')
+def kic4r(tmp_path_factory):
+    out = tmp_path_factory.mktemp('kic4r') / 'seq'
+    simulate(SimulationSpec('dusk', duration_s=2.0, seed=5, scale=0.2), out)
+    return out
+
+
+def test_kic4r_layout_with_imu_converts(kic4r, tmp_path):
+    out = tmp_path / 'kic4r.mcap'
+    assert main(['convert', 'kic4r', str(kic4r), '--out', str(out), '--compress']) == 0
+    values = read_back(out)
+    imu_file = read_imu_file(kic4r / 'sequences/00/imu.txt')
+    assert len(values['/imu/data']) == len(imu_file) == 401
+    assert all(isinstance(s, ImuSample) for s in values['/imu/data'])
+    assert len(values['/camera/image_raw/compressed']) == 20
+    assert isinstance(values['/camera/image_raw/compressed'][0], ImageFrame)
+    assert isinstance(values['/camera/camera_info'][0], CameraIntrinsics)
+    assert isinstance(values['/ground_truth/odom'][0], OdometrySample)
+    frames = {t.child_frame for t in values['/tf_static'][0]}
+    assert frames == {'camera_0_optical', 'camera_1_optical', 'imu'}
+    assert main(['convert', 'kic4r', str(kic4r), '--out', str(out)]) == 2  # exists
+
+
+@pytest.mark.parametrize('row, message', [
+    ('1.0 0 0 0 0 0\n', r'imu\.txt:2: expected 7 values'),
+    ('0.5 0 0 0 0 0 9.8\n', r'imu\.txt:2: timestamp 0\.5 does not increase'),
+    ('2.0 0 nan 0 0 0 9.8\n', r'imu\.txt:2: NaN or inf'),
+])
+def test_bad_imu_files_name_file_and_line(tmp_path, row, message):
+    path = tmp_path / 'imu.txt'
+    path.write_text('1.0 0 0 0 0 0 9.8\n' + row)
+    with pytest.raises(DatasetError, match=message):
+        read_imu_file(path)
+
+
+def test_converted_kitti_runs_camera_only(kitti_head, tmp_path, capsys):
+    import json
+
+    bag = tmp_path / 'kitti01.mcap'
+    assert main(['convert', 'kitti', '--odometry', str(kitti_head), '--sequence', '01',
+                 '--compress', '--out', str(bag)]) == 0
+    assert main(['run', str(bag), '--out', str(tmp_path / 'run')]) == 0
+    assert 'no IMU samples' in capsys.readouterr().out
+    metrics = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
+    assert metrics['fused']['n_poses'] >= 35  # stereo VO chaining after the 1 s IMU wait
+    assert metrics['fused']['ate_rmse_m'] < 5.0  # 5 s of highway at ~20 m/s
