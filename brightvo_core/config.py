@@ -30,6 +30,11 @@ from brightvo_core.errors import ConfigError
 import yaml
 
 ALIGNMENTS = ('se3', 'sim3', 'none')
+# Parameters only the ROS node has (brightvo_ros.params.NodeOptions): a shared parameter file
+# may set them, and everything outside the node passes over them.
+NODE_ONLY_PARAMETERS = ('image_transport', 'publish_tf', 'frontend', 'path_max_length',
+                        'extrinsics_from_tf', 'tf_timeout_s', 'diagnostics_period_s',
+                        'camera_info_timeout_s', 'use_sim_time')
 RPE_UNITS = ('frames', 'm')
 BACKEND_MODES = ('fused', 'vo', 'imu')
 
@@ -295,7 +300,10 @@ def _ros_parameters(document):
 
 def config_from_dict(values):
     """Build and validate a BrightVOConfig from nested or dotted parameter names."""
-    return _build(BrightVOConfig, _unflatten(_ros_parameters(values) or {}), '').validate()
+    values = _ros_parameters(values) or {}
+    if isinstance(values, dict):
+        values = {k: v for k, v in values.items() if k not in NODE_ONLY_PARAMETERS}
+    return _build(BrightVOConfig, _unflatten(values), '').validate()
 
 
 def load_config(path):

@@ -13,27 +13,252 @@
 # limitations under the License.
 
 """
-Entry point of ``ros2 run brightvo_ros vo_node``.
+``ros2 run brightvo_ros vo_node``: visual-inertial odometry for a navigation stack.
 
-The node around the VioPipeline is built in the ROS node issue (#4); until the pipeline
-exists this entry point says so plainly instead of starting a node that estimates nothing.
+Subscribes to ``image`` (or ``image/compressed``), ``camera_info`` and ``imu`` (relative names:
+remap them in launch); publishes ``odom`` (nav_msgs/Odometry), ``path`` (nav_msgs/Path),
+TF ``odom -> base_link`` and /diagnostics; serves ``~/reset`` (std_srvs/Trigger). Callbacks
+only convert and hand over; the estimator runs on its own thread (brightvo_core.online), so
+IMU callbacks never wait for a forward pass, and a frame arriving while one is processed
+replaces the waiting one (counted in diagnostics).
 """
 
-import sys
+import collections
+import dataclasses
+import threading
+
+from brightvo_core.errors import BrightVOError
+from brightvo_core.geometry import make_transform, quat_xyzw_from_rotation, rotation_from_quat_xyzw
+from brightvo_core.online import OnlineEstimator
+from brightvo_ros import conversions
+from brightvo_ros.params import declare_parameters, read_parameters
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry, Path
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (
+    HistoryPolicy,
+    qos_profile_sensor_data,
+    QoSOverridingOptions,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.time import Time
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu
+from std_srvs.srv import Trigger
+from tf2_ros import Buffer, TransformBroadcaster, TransformListener
+
+# 400 Hz for 5 s: deep enough that no IMU sample is lost while the executor is busy
+IMU_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                     reliability=ReliabilityPolicy.BEST_EFFORT)
+FUTURE_TOLERANCE_NS = 1_000_000_000
+
+
+class VoNode(Node):
+    """The rclpy shell around OnlineEstimator."""
+
+    def __init__(self, **node_options):
+        # node_options: rclpy.node.Node keywords (parameter_overrides in tests, ...)
+        super().__init__('vo_node', **node_options)
+        declare_parameters(self)
+        self.config, self.options = read_parameters(self)
+        self.encoder = conversions.rclpy_encoder()
+        self.estimator = None
+        self.intrinsics = None
+        self._lock = threading.Lock()
+        self._path = collections.deque(maxlen=self.options.path_max_length)
+        self._skipped = collections.Counter()
+        self._last_stamp_ns = None
+        self._started = self.get_clock().now()
+        self._make_io()
+        self.get_logger().info('vo_node ready: waiting for camera_info, image and imu')
+
+    # --- wiring ---------------------------------------------------------------------------
+    def _make_io(self):
+        overrides = QoSOverridingOptions.with_default_policies()
+        if self.options.image_transport == 'compressed':
+            self.create_subscription(CompressedImage, 'image/compressed', self._on_compressed,
+                                     qos_profile_sensor_data, qos_overriding_options=overrides)
+        else:
+            self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data,
+                                     qos_overriding_options=overrides)
+        self.create_subscription(CameraInfo, 'camera_info', self._on_camera_info,
+                                 qos_profile_sensor_data, qos_overriding_options=overrides)
+        self.create_subscription(Imu, 'imu', self._on_imu, IMU_QOS,
+                                 qos_overriding_options=overrides)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', 10,
+                                              qos_overriding_options=overrides)
+        self.path_pub = self.create_publisher(Path, 'path', 1)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.tf_broadcaster = TransformBroadcaster(self) if self.options.publish_tf else None
+        self.tf_buffer = Buffer()
+        # its own thread: the one-time lookup at start must not starve the /tf_static callback
+        self.tf_listener = TransformListener(self.tf_buffer, self, spin_thread=True)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_timer(self.options.diagnostics_period_s, self._publish_diagnostics)
+
+    def _start_estimator(self, camera_frame, imu_frame):
+        """Build the front end and the estimator once intrinsics and extrinsics are known."""
+        from brightvo_core.frontends.geometric import GeometricFrontend
+
+        config = self._extrinsics(camera_frame, imu_frame)
+        self.estimator = OnlineEstimator(config, GeometricFrontend(self.intrinsics),
+                                         self._on_state)
+        self.estimator.start()
+        self.get_logger().info(f'estimator started ({self.options.frontend} front end + IMU)')
+
+    def _extrinsics(self, camera_frame, imu_frame):
+        config = self.config
+        if not self.options.extrinsics_from_tf:
+            self.get_logger().info('extrinsics: from parameters (extrinsics_from_tf false)')
+            return config
+        base = config.frames.base_frame
+        changes = {}
+        for key, frame in (('cam', camera_frame), ('imu', imu_frame)):
+            if not frame:
+                continue
+            try:
+                tf = self.tf_buffer.lookup_transform(
+                    base, frame, Time(), timeout=Duration(seconds=self.options.tf_timeout_s))
+            except Exception as err:  # tf2 raises several lookup exception types
+                self.get_logger().warning(f'extrinsics: no TF {base} -> {frame} ({err}); '
+                                          f'using the extrinsics.body_{key}_* parameters')
+                continue
+            t, q = tf.transform.translation, tf.transform.rotation
+            T = make_transform(rotation_from_quat_xyzw([q.x, q.y, q.z, q.w]), [t.x, t.y, t.z])
+            changes[f'body_{key}_xyz_m'] = tuple(float(v) for v in T[:3, 3])
+            changes[f'body_{key}_quat_xyzw'] = tuple(float(v)
+                                                     for v in quat_xyzw_from_rotation(T[:3, :3]))
+            self.get_logger().info(f'extrinsics: {base} -> {frame} from TF')
+        return dataclasses.replace(config, extrinsics=dataclasses.replace(config.extrinsics,
+                                                                          **changes))
+
+    # --- callbacks (thin: convert, check, hand over) --------------------------------------
+    def _skip(self, reason, err=None):
+        with self._lock:
+            self._skipped[reason] += 1
+        self.get_logger().warning(f'skipped a message: {reason}{f" ({err})" if err else ""}',
+                                  throttle_duration_sec=5.0)
+
+    def _on_camera_info(self, msg):
+        if self.intrinsics is not None:
+            return
+        try:
+            self.intrinsics = conversions.camera_info_from_msg(msg)
+        except BrightVOError as err:
+            self._skip('bad camera_info', err)
+
+    def _on_image(self, msg):
+        self._take_image(msg, conversions.image_from_msg)
+
+    def _on_compressed(self, msg):
+        self._take_image(msg, conversions.compressed_image_from_msg)
+
+    def _take_image(self, msg, decode):
+        if self.intrinsics is None:
+            waited = (self.get_clock().now() - self._started).nanoseconds * 1e-9
+            if waited > self.options.camera_info_timeout_s:
+                self.get_logger().warning(f'no camera_info for {waited:.0f} s: images wait',
+                                          throttle_duration_sec=5.0)
+            self._skip('image before camera_info')
+            return
+        try:
+            frame = decode(msg)
+        except BrightVOError as err:
+            self._skip('bad image', err)
+            return
+        if (frame.width, frame.height) != (self.intrinsics.width, self.intrinsics.height):
+            self._skip(f'image size {frame.width}x{frame.height} differs from camera_info')
+            return
+        if self._from_the_future(frame.t_ns):
+            return
+        if self._last_stamp_ns is not None and frame.t_ns < self._last_stamp_ns:
+            self.get_logger().warning('image stamps went backwards (bag loop?): the '
+                                      'estimator resets')
+        self._last_stamp_ns = frame.t_ns
+        if self.estimator is None:
+            self._start_estimator(frame.frame_id, self._imu_frame)
+        self.estimator.add_image(frame)
+
+    _imu_frame = ''
+
+    def _on_imu(self, msg):
+        try:
+            sample = conversions.imu_from_msg(msg)
+        except BrightVOError as err:
+            self._skip('bad imu', err)
+            return
+        if self._from_the_future(sample.t_ns):
+            return
+        self._imu_frame = sample.frame_id
+        if self.estimator is not None:
+            self.estimator.add_imu(sample)
+
+    def _from_the_future(self, t_ns):
+        now = self.get_clock().now().nanoseconds
+        if now > 0 and t_ns > now + FUTURE_TOLERANCE_NS:
+            self._skip('stamp in the future')
+            return True
+        return False
+
+    def _on_reset(self, request, response):
+        if self.estimator is not None:
+            self.estimator.reset('~/reset service')
+        response.success = True
+        response.message = 'estimator reset' if self.estimator else 'nothing to reset yet'
+        return response
+
+    # --- output (estimator thread) --------------------------------------------------------
+    def _on_state(self, state):
+        frames = self.config.frames
+        self.odom_pub.publish(self.encoder.odometry(state, frames.odom_frame,
+                                                    frames.base_frame))
+        if self.tf_broadcaster is not None:
+            self.tf_broadcaster.sendTransform(conversions.transform_stamped(
+                self.encoder, state, frames.odom_frame, frames.base_frame))
+        with self._lock:
+            self._path.append((state.t_ns, state.T_odom_body))
+            poses = list(self._path)
+        self.path_pub.publish(self.encoder.path(state.t_ns, poses, frames.odom_frame))
+
+    def _publish_diagnostics(self):
+        status = DiagnosticStatus(name='brightvo: vo_node', hardware_id='brightvo')
+        values = dict(self.estimator.diagnostics()) if self.estimator else {}
+        with self._lock:
+            values.update({f'skipped: {k}': v for k, v in self._skipped.items()})
+        status.level = DiagnosticStatus.OK if self.estimator else DiagnosticStatus.WARN
+        status.message = 'running' if self.estimator else 'waiting for camera_info and image'
+        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in sorted(values.items())]
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [status]
+        self.diag_pub.publish(array)
+
+    def destroy_node(self):
+        if self.estimator is not None:
+            self.estimator.stop()
+        super().destroy_node()
 
 
 def main(args=None):
+    rclpy.init(args=args)
+    node = None
     try:
-        import rclpy  # noqa: F401 only checks that ROS 2 is sourced
-    except ImportError:
-        print('vo_node: rclpy is not importable; source a ROS 2 Jazzy install first '
-              '(for work without ROS use the `brightvo` command)', file=sys.stderr)
-        return 1
-    print('vo_node: the odometry node is not available in this release yet: the VioPipeline '
-          'it wraps lands first (see the README); use `brightvo` for offline work',
-          file=sys.stderr)
-    return 1
+        node = VoNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BrightVOError as err:  # an invalid parameter: one clear line, non-zero exit
+        print(f'vo_node: {err}')
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(main())

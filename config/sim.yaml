@@ -2,6 +2,7 @@
 # The extrinsics are read from the bag's /tf_static; the values here are the fallback.
 vo_node:
   ros__parameters:
+    image_transport: compressed  # the sample bags carry PNG CompressedImage
     topics:
       image: /camera/image_raw
       camera_info: /camera/camera_info

@@ -205,13 +205,23 @@ DECODERS = {
 
 
 class MessageEncoder:
-    """Builds ROS 2 messages from core types with the classes of a rosbags type store."""
+    """
+    Builds ROS 2 messages from core types.
 
-    def __init__(self, typestore):
-        self._types = typestore.types
+    ``message_class`` maps a type name ('nav_msgs/msg/Odometry') to its class: a rosbags type
+    store's ``types.__getitem__`` for bags, rosidl's ``get_message`` in the node. Both take
+    the fields as keyword arguments.
+    """
+
+    def __init__(self, message_class):
+        self._class = message_class
+
+    @classmethod
+    def for_typestore(cls, typestore):
+        return cls(typestore.types.__getitem__)
 
     def _new(self, msgtype, **fields):
-        return self._types[msgtype](**fields)
+        return self._class(msgtype)(**fields)
 
     def header(self, t_ns, frame_id):
         sec, nanosec = divmod(int(t_ns), 1_000_000_000)

@@ -231,7 +231,7 @@ class BagWriter:
             raise DatasetError(f'{self.path}: unknown bag storage {storage!r} (mcap, sqlite3)')
         self.storage = storage
         self.overwrite = overwrite
-        self.encoder = MessageEncoder(jazzy_typestore())
+        self.encoder = MessageEncoder.for_typestore(jazzy_typestore())
         self._output = None
         self._writer = None
         self._connections = {}

@@ -48,7 +48,7 @@ def store():
 
 @pytest.fixture(scope='module')
 def enc(store):
-    return MessageEncoder(store)
+    return MessageEncoder.for_typestore(store)
 
 
 def raw_image(store, encoding, pixels, step=None, bigendian=0):

@@ -1,0 +1,181 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+OnlineEstimator: the VioPipeline for live sensor streams (what the ROS node wraps).
+
+Callbacks stay thin and never wait for the network: IMU samples go into a queue and images
+into a one-frame slot; a worker thread takes the newest frame, feeds the queued IMU first,
+runs the pipeline and hands each StateEstimate to the ``on_state`` callback. When frames arrive
+faster than the pipeline, the older pending frame is dropped and counted: latency stays
+bounded, nothing queues without limit. Bad input is counted by reason, never raised.
+"""
+
+import collections
+import logging
+import threading
+import time
+
+from brightvo_core.pipeline import VioPipeline
+
+LOG = logging.getLogger(__name__)
+_IMU_QUEUE = 20_000  # 50 s at 400 Hz: far more than one forward pass ever needs
+_IMU_WAIT_S = 0.05
+
+
+class OnlineEstimator:
+    """Thread-safe front door; ``start()`` the worker, ``stop()`` it on shutdown."""
+
+    def __init__(self, config, frontend, on_state):
+        self.pipeline = VioPipeline(config, frontend)
+        self.on_state = on_state
+        self.counters = collections.Counter()
+        self.latency_ms = collections.deque(maxlen=200)
+        self._imu = collections.deque(maxlen=_IMU_QUEUE)
+        self._frame = None
+        self._lock = threading.Condition()
+        self._reset_reason = None
+        self._running = False
+        self._thread = None
+        self._last_image_ns = None
+
+    # --- callbacks (any thread) -------------------------------------------------------------
+    def add_imu(self, sample):
+        with self._lock:
+            if len(self._imu) == self._imu.maxlen:
+                self.counters['imu dropped (queue full)'] += 1
+            self._imu.append(sample)
+            self.counters['imu in'] += 1
+
+    def add_image(self, frame):
+        """Offer a frame; an older frame still waiting is dropped (and counted)."""
+        with self._lock:
+            if self._frame is not None:
+                self.counters['frames dropped (busy)'] += 1
+            self._frame = (frame, time.perf_counter())
+            self.counters['frames in'] += 1
+            self._lock.notify()
+
+    def count(self, reason):
+        """Count a message the caller rejected (bad encoding, NaN, ...)."""
+        with self._lock:
+            self.counters[reason] += 1
+
+    def reset(self, reason='requested'):
+        with self._lock:
+            self._reset_reason = reason
+            self._lock.notify()
+
+    # --- worker -----------------------------------------------------------------------------
+    def start(self):
+        self._running = True
+        self._thread = threading.Thread(target=self._work, name='brightvo-estimator',
+                                        daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s=5.0):
+        with self._lock:
+            self._running = False
+            self._lock.notify()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+    def _next(self):
+        with self._lock:
+            while self._running and self._frame is None and self._reset_reason is None:
+                self._lock.wait(0.5)
+            if not self._running:
+                return None, [], None
+            reason, self._reset_reason = self._reset_reason, None
+            item, self._frame = self._frame, None
+            imu = list(self._imu)
+            self._imu.clear()
+            return item, imu, reason
+
+    def _work(self):
+        while True:
+            item, imu, reason = self._next()
+            if item is None and reason is None and not self._running:
+                return
+            if reason is not None:
+                self.pipeline.reset(reason)
+            for sample in imu:
+                self.pipeline.add_imu(sample)
+            if item is not None:
+                self._process(*item)
+
+    def _drain_imu(self):
+        with self._lock:
+            imu = list(self._imu)
+            self._imu.clear()
+        for sample in imu:
+            self.pipeline.add_imu(sample)
+
+    def _await_imu(self, frame):
+        """
+        Give the IMU a moment to cover the frame's stamp.
+
+        The sample just after the stamp usually arrives a few ms after the image; without it
+        the keyframe would go without IMU.
+        """
+        buffer = self.pipeline.imu
+        if not self.pipeline.uses_imu or buffer.newest_ns is None:
+            return
+        deadline = time.perf_counter() + _IMU_WAIT_S
+        while buffer.newest_ns < frame.t_ns and time.perf_counter() < deadline and self._running:
+            time.sleep(0.002)
+            self._drain_imu()
+        if buffer.newest_ns < frame.t_ns:
+            with self._lock:
+                self.counters['frames before their IMU'] += 1
+
+    def _process(self, frame, received_s):
+        self._await_imu(frame)
+        try:
+            state = self.pipeline.add_image(frame)
+        except Exception:  # never let one frame kill the estimator thread
+            LOG.exception('frame at %d ns failed; resetting', frame.t_ns)
+            self.pipeline.reset('unexpected error')
+            with self._lock:
+                self.counters['frames failed'] += 1
+            return
+        with self._lock:
+            self.latency_ms.append((time.perf_counter() - received_s) * 1e3)
+            self.counters['frames processed'] += 1
+        if state is not None:
+            with self._lock:
+                self.counters['estimates out'] += 1
+            self.on_state(state)
+
+    def wait_idle(self, timeout_s=10.0):
+        """Block until no frame is pending (for tests and orderly shutdown)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            with self._lock:
+                if self._frame is None:
+                    return True
+            time.sleep(0.005)
+        return False
+
+    def diagnostics(self):
+        """Return a snapshot for diagnostics: counters, latency, the pipeline's counters."""
+        with self._lock:
+            counters = dict(self.counters)
+            latency = sorted(self.latency_ms)
+        status = {**counters, **{f'pipeline {k}': v for k, v in self.pipeline.counters.items()},
+                  **{f'imu {k}': v for k, v in self.pipeline.imu.counts.items()}}
+        if latency:
+            status['latency median ms'] = latency[len(latency) // 2]
+            status['latency max ms'] = latency[-1]
+        return status

@@ -1,0 +1,90 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The node's parameters, declared once each and validated at start.
+
+Every core config field (dotted names, read-only: a change needs a restart), plus a few that
+only the node has. An invalid value stops the node with a clear message.
+"""
+
+from dataclasses import dataclass
+
+from brightvo_core.config import BrightVOConfig, config_from_dict, flatten_config
+from rcl_interfaces.msg import ParameterDescriptor
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """What the node itself needs beyond the core config."""
+
+    image_transport: str = 'raw'
+    publish_tf: bool = True
+    frontend: str = 'geometric'
+    path_max_length: int = 2000
+    extrinsics_from_tf: bool = True
+    tf_timeout_s: float = 2.0
+    diagnostics_period_s: float = 1.0
+    camera_info_timeout_s: float = 5.0
+
+
+NODE_DESCRIPTIONS = {
+    'image_transport': 'raw (sensor_msgs/Image on "image") or compressed '
+                       '(sensor_msgs/CompressedImage on "image/compressed")',
+    'publish_tf': 'broadcast odom_frame -> base_frame (false when robot_localization fuses us)',
+    'frontend': 'relative-pose front end: geometric (the network front end is not shipped yet)',
+    'path_max_length': 'poses kept in the published nav_msgs/Path',
+    'extrinsics_from_tf': 'look up base_frame -> camera / IMU frames in TF once at start; '
+                          'false: use the extrinsics.* parameters',
+    'tf_timeout_s': 'how long to wait for those transforms before using the parameters',
+    'diagnostics_period_s': 'period of the /diagnostics message',
+    'camera_info_timeout_s': 'warn when no camera_info arrived for this long',
+}
+
+
+def _ros_value(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def declare_parameters(node):
+    """Declare every parameter once, with a description, from the core defaults."""
+    for name, value in flatten_config(BrightVOConfig()).items():
+        node.declare_parameter(name, _ros_value(value), ParameterDescriptor(
+            description=f'brightvo_core.config {name} (default {value!r})', read_only=True))
+    for name, description in NODE_DESCRIPTIONS.items():
+        node.declare_parameter(name, getattr(NodeOptions(), name),
+                               ParameterDescriptor(description=description, read_only=True))
+
+
+def _plain(value):
+    # rclpy gives arrays as array.array or list: the core config wants lists of numbers
+    return list(value) if hasattr(value, '__len__') and not isinstance(value, str) else value
+
+
+def read_parameters(node):
+    """Return (BrightVOConfig, NodeOptions); raises ConfigError naming a bad parameter."""
+    from brightvo_core.errors import ConfigError
+
+    values = {name: _plain(node.get_parameter(name).value)
+              for name in flatten_config(BrightVOConfig())}
+    config = config_from_dict(values)
+    options = NodeOptions(**{name: node.get_parameter(name).value for name in NODE_DESCRIPTIONS})
+    if options.image_transport not in ('raw', 'compressed'):
+        raise ConfigError(f'image_transport: {options.image_transport!r} not in (raw, '
+                          'compressed)')
+    if options.frontend != 'geometric':
+        raise ConfigError(f'frontend: {options.frontend!r} is not available (geometric)')
+    if options.path_max_length < 1 or options.tf_timeout_s < 0:
+        raise ConfigError('path_max_length must be >= 1 and tf_timeout_s >= 0')
+    return config, options

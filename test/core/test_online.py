@@ -1,0 +1,114 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""OnlineEstimator: threads, dropping, bounded latency, counting, resets."""
+
+import threading
+import time
+
+from brightvo_core.config import BrightVOConfig
+from brightvo_core.online import OnlineEstimator
+from brightvo_core.types import ImuSample
+import numpy as np
+from simulated_drive import make_drive, NoisyTruthFrontend
+
+
+class SlowFrontend(NoisyTruthFrontend):
+    """A front end that takes as long as a network forward pass."""
+
+    def __init__(self, *args, delay_s=0.05, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.delay_s = delay_s
+
+    def estimate(self, previous, current):
+        time.sleep(self.delay_s)
+        return super().estimate(previous, current)
+
+
+def collect():
+    states, lock = [], threading.Lock()
+
+    def on_state(state):
+        with lock:
+            states.append(state)
+    return states, on_state
+
+
+def test_streams_in_real_order_produce_estimates_for_every_frame():
+    config = BrightVOConfig()
+    drive = make_drive(config, 6.0, seed=3)
+    states, on_state = collect()
+    online = OnlineEstimator(config, NoisyTruthFrontend(drive.truth, config.extrinsics.T_body_cam),
+                             on_state)
+    online.start()
+    for item in drive.events():
+        if isinstance(item, ImuSample):
+            online.add_imu(item)
+        else:
+            online.add_image(item)
+            online.wait_idle()
+    online.stop()
+    assert len(states) == len(drive.frame_t_ns) - 1
+    assert [s.t_ns for s in states] == sorted(s.t_ns for s in states)
+    diagnostics = online.diagnostics()
+    assert diagnostics.get('frames dropped (busy)', 0) == 0
+    assert diagnostics['estimates out'] == len(states)
+    assert 'latency median ms' in diagnostics
+
+
+def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits():
+    config = BrightVOConfig()
+    drive = make_drive(config, 6.0, seed=3)
+    states, on_state = collect()
+    frontend = SlowFrontend(drive.truth, config.extrinsics.T_body_cam, delay_s=0.15)
+    online = OnlineEstimator(config, frontend, on_state)
+    online.start()
+    imu_call_ms = []
+    for item in drive.events():  # images every 25 ms while the front end takes 150 ms
+        if isinstance(item, ImuSample):
+            t0 = time.perf_counter()
+            online.add_imu(item)
+            imu_call_ms.append((time.perf_counter() - t0) * 1e3)
+        else:
+            online.add_image(item)
+            time.sleep(0.025)
+    online.wait_idle()
+    online.stop()
+    counters = online.diagnostics()
+    assert counters['frames dropped (busy)'] > 10
+    handled = counters['frames processed'] + counters['frames dropped (busy)']
+    assert handled == counters['frames in']
+    assert np.percentile(imu_call_ms, 99) < 5.0  # IMU callbacks never wait for the network
+    assert max(online.latency_ms) < 1000.0  # bounded: at most one frame waits
+    assert len(states) > 5
+
+
+def test_reset_is_done_by_the_worker_and_counted():
+    config = BrightVOConfig()
+    drive = make_drive(config, 4.0, seed=3)
+    _, on_state = collect()
+    online = OnlineEstimator(config, NoisyTruthFrontend(drive.truth, config.extrinsics.T_body_cam),
+                             on_state)
+    online.start()
+    for item in drive.events():
+        if isinstance(item, ImuSample):
+            online.add_imu(item)
+        else:
+            online.add_image(item)
+            online.wait_idle()
+    online.reset('operator request')
+    time.sleep(0.2)
+    online.stop()
+    assert online.pipeline.counters['reset: operator request'] == 1
+    assert not online.pipeline.smoother.initialised
