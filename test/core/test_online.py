@@ -45,9 +45,10 @@ def collect():
     return states, on_state
 
 
-def test_streams_in_real_order_produce_estimates_for_every_frame():
+def replay_in_lockstep(seconds):
+    """Run a simulated drive through an OnlineEstimator, one frame at a time."""
     config = BrightVOConfig()
-    drive = make_drive(config, 6.0, seed=3)
+    drive = make_drive(config, seconds, seed=3)
     states, on_state = collect()
     online = OnlineEstimator(config, NoisyTruthFrontend(drive.truth, config.extrinsics.T_body_cam),
                              on_state)
@@ -58,6 +59,11 @@ def test_streams_in_real_order_produce_estimates_for_every_frame():
         else:
             online.add_image(item)
             online.wait_idle()
+    return online, drive, states
+
+
+def test_streams_in_real_order_produce_estimates_for_every_frame():
+    online, drive, states = replay_in_lockstep(6.0)
     online.stop()
     assert len(states) == len(drive.frame_t_ns) - 1
     assert [s.t_ns for s in states] == sorted(s.t_ns for s in states)
@@ -95,18 +101,7 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
 
 
 def test_reset_is_done_by_the_worker_and_counted():
-    config = BrightVOConfig()
-    drive = make_drive(config, 4.0, seed=3)
-    _, on_state = collect()
-    online = OnlineEstimator(config, NoisyTruthFrontend(drive.truth, config.extrinsics.T_body_cam),
-                             on_state)
-    online.start()
-    for item in drive.events():
-        if isinstance(item, ImuSample):
-            online.add_imu(item)
-        else:
-            online.add_image(item)
-            online.wait_idle()
+    online, _, _ = replay_in_lockstep(4.0)
     online.reset('operator request')
     time.sleep(0.2)
     online.stop()
