@@ -27,6 +27,7 @@ import logging
 import threading
 import time
 
+from brightvo_core.backend.propagation import ImuPropagator
 from brightvo_core.pipeline import VioPipeline
 
 LOG = logging.getLogger(__name__)
@@ -40,6 +41,7 @@ class OnlineEstimator:
     def __init__(self, config, frontend, on_state):
         self.pipeline = VioPipeline(config, frontend)
         self.on_state = on_state
+        self.propagator = ImuPropagator(self.pipeline.smoother.pim_params)
         self.counters = collections.Counter()
         self.latency_ms = collections.deque(maxlen=200)
         self._imu = collections.deque(maxlen=_IMU_QUEUE)
@@ -52,11 +54,13 @@ class OnlineEstimator:
 
     # --- callbacks (any thread) -------------------------------------------------------------
     def add_imu(self, sample):
+        """Queue a sample for the estimator; returns the IMU-rate state (None until tracking)."""
         with self._lock:
             if len(self._imu) == self._imu.maxlen:
                 self.counters['imu dropped (queue full)'] += 1
             self._imu.append(sample)
             self.counters['imu in'] += 1
+        return self.propagator.add(sample)
 
     def add_image(self, frame):
         """Offer a frame; an older frame still waiting is dropped (and counted)."""
@@ -156,6 +160,8 @@ class OnlineEstimator:
         if state is not None:
             with self._lock:
                 self.counters['estimates out'] += 1
+            smoother = self.pipeline.smoother
+            self.propagator.restart(smoother.last, smoother.T_odom_body)
             self.on_state(state)
 
     def wait_idle(self, timeout_s=10.0):

@@ -16,8 +16,9 @@
 ``ros2 run brightvo_ros vo_node``: visual-inertial odometry for a navigation stack.
 
 Subscribes to ``image`` (or ``image/compressed``), ``camera_info`` and ``imu`` (relative names:
-remap them in launch); publishes ``odom`` (nav_msgs/Odometry), ``path`` (nav_msgs/Path),
-TF ``odom -> base_link`` and /diagnostics; serves ``~/reset`` (std_srvs/Trigger). Callbacks
+remap them in launch); publishes ``odom`` (nav_msgs/Odometry per frame), ``odom/imu_rate``
+(propagated at the IMU rate), ``path`` (nav_msgs/Path), TF ``odom -> base_link`` and
+/diagnostics; serves ``~/reset`` (std_srvs/Trigger). Callbacks
 only convert and hand over; the estimator runs on its own thread (brightvo_core.online), so
 IMU callbacks never wait for a forward pass, and a frame arriving while one is processed
 replaces the waiting one (counted in diagnostics).
@@ -90,6 +91,7 @@ class VoNode(Node):
                                  qos_overriding_options=overrides)
         self.odom_pub = self.create_publisher(Odometry, 'odom', 10,
                                               qos_overriding_options=overrides)
+        self.imu_rate_pub = self.create_publisher(Odometry, 'odom/imu_rate', 50)
         self.path_pub = self.create_publisher(Path, 'path', 1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.tf_broadcaster = TransformBroadcaster(self) if self.options.publish_tf else None
@@ -193,8 +195,13 @@ class VoNode(Node):
         if self._from_the_future(sample.t_ns):
             return
         self._imu_frame = sample.frame_id
-        if self.estimator is not None:
-            self.estimator.add_imu(sample)
+        if self.estimator is None:
+            return
+        propagated = self.estimator.add_imu(sample)
+        if propagated is not None:
+            frames = self.config.frames
+            self.imu_rate_pub.publish(self.encoder.odometry(propagated, frames.odom_frame,
+                                                            frames.base_frame))
 
     def _from_the_future(self, t_ns):
         now = self.get_clock().now().nanoseconds

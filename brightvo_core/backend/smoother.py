@@ -78,6 +78,11 @@ class SlidingWindowSmoother:
     def last(self):
         return self._last
 
+    @property
+    def T_odom_body(self):
+        """Return the continuous odom pose of the newest keyframe (None before the first)."""
+        return None if self._T_odom_body is None else np.array(self._T_odom_body)
+
     def _new_smoother(self):
         params = gtsam.ISAM2Params()
         params.setFactorization(self.backend.factorization)

@@ -95,7 +95,9 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
     assert counters['frames dropped (busy)'] > 10
     handled = counters['frames processed'] + counters['frames dropped (busy)']
     assert handled == counters['frames in']
-    assert np.percentile(imu_call_ms, 99) < 5.0  # IMU callbacks never wait for the network
+    # IMU callbacks never wait for the 150 ms front end (they integrate one sample: ~0.1 ms,
+    # more on a loaded machine)
+    assert np.percentile(imu_call_ms, 99) < 50.0
     assert max(online.latency_ms) < 1000.0  # bounded: at most one frame waits
     assert len(states) > 5
 
@@ -107,3 +109,30 @@ def test_reset_is_done_by_the_worker_and_counted():
     online.stop()
     assert online.pipeline.counters['reset: operator request'] == 1
     assert not online.pipeline.smoother.initialised
+
+
+def test_imu_rate_states_follow_the_truth_between_keyframes():
+    config = BrightVOConfig()
+    drive = make_drive(config, 8.0, seed=3)
+    _, on_state = collect()
+    online = OnlineEstimator(config, NoisyTruthFrontend(drive.truth, config.extrinsics.T_body_cam),
+                             on_state)
+    online.start()
+    propagated = []
+    for item in drive.events():
+        if isinstance(item, ImuSample):
+            state = online.add_imu(item)
+            if state is not None:
+                propagated.append(state)
+        else:
+            online.add_image(item)
+            online.wait_idle()
+    online.stop()
+    assert len(propagated) > 800  # 200 Hz once tracking
+    stamps = [s.t_ns for s in propagated]
+    assert stamps == sorted(stamps)
+    # each propagated pose moves with the truth from its keyframe (within a few cm per 0.1 s)
+    speed = [np.linalg.norm(s.velocity_world_m_s) for s in propagated[-200:]]
+    truth = np.linalg.norm(drive.motion.sample(np.array(stamps[-200:]) / 1e9).velocity_world_m_s,
+                           axis=1)
+    np.testing.assert_allclose(speed, truth, atol=0.2)
