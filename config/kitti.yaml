@@ -1,13 +1,15 @@
-# Defaults for KITTI odometry / raw bags made by `brightvo convert kitti`.
+# Defaults for KITTI odometry bags made by `brightvo convert kitti` (no IMU: camera only).
 # One file for both front doors: `ros2 run brightvo_ros vo_node --ros-args --params-file` and
 # `brightvo run --config`. Every parameter is listed in brightvo_core/config.py.
 vo_node:
   ros__parameters:
     topics:
-      image: /kitti/camera_gray_left/image_raw
-      camera_info: /kitti/camera_gray_left/camera_info
-      imu: /kitti/oxts/imu
-      gnss: /kitti/oxts/gps/fix
+      # what `brightvo convert kitti` writes
+      image: /camera/image_raw
+      camera_info: /camera/camera_info
+      right_image: /camera/right/image_raw
+      right_camera_info: /camera/right/camera_info
+      imu: /imu/data
       ground_truth: /ground_truth/odom
     frames:
       odom_frame: odom

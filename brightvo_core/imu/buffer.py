@@ -29,6 +29,7 @@ from brightvo_core.types import ImuSample
 import numpy as np
 
 LOG = logging.getLogger(__name__)
+_TIME_JUMP_NS = 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,13 @@ class ImuBuffer:
                 or np.abs(sample.accel_m_s2).max() > self.config.max_accel_m_s2):
             return self._drop('out of sensor range', sample)
         newest = self.newest_ns
+        if newest is not None and sample.t_ns < newest - _TIME_JUMP_NS:
+            # far behind, not slightly late: the clock jumped back (a bag loops); start over
+            LOG.warning('IMU time jumped back %.1f s: buffer cleared',
+                        (newest - sample.t_ns) * 1e-9)
+            self.counts['time jumps back'] += 1
+            self.clear()
+            newest = None
         if newest is not None and sample.t_ns < newest - self.config.reorder_window_s * 1e9:
             return self._drop('older than the reorder window', sample)
         i = bisect.bisect_left(self._stamps, sample.t_ns)

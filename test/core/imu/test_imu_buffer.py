@@ -92,3 +92,10 @@ def test_memory_is_bounded_without_consumers():
 def test_reorder_window_is_configurable(window_s):
     buffer = filled([0, 100], ImuConfig(reorder_window_s=window_s))
     assert buffer.add(sample(50)) is (window_s >= 0.05)
+
+
+def test_a_clock_jumping_back_clears_the_buffer_instead_of_dropping_everything():
+    buffer = filled([0, 5, 3000, 3005])
+    assert buffer.add(sample(10))  # 3 s back: a bag loop, not a late sample
+    assert buffer.counts['time jumps back'] == 1
+    assert len(buffer) == 1 and buffer.newest_ns == 10 * MS
