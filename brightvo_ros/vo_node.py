@@ -30,6 +30,7 @@ import threading
 
 from brightvo_core.errors import BrightVOError
 from brightvo_core.geometry import make_transform, quat_xyzw_from_rotation, rotation_from_quat_xyzw
+from brightvo_core.intake import SensorIntake
 from brightvo_core.online import OnlineEstimator
 from brightvo_ros import conversions
 from brightvo_ros.params import declare_parameters, read_parameters
@@ -54,7 +55,6 @@ from tf2_ros import Buffer, TransformBroadcaster, TransformListener
 # 400 Hz for 5 s: deep enough that no IMU sample is lost while the executor is busy
 IMU_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                      reliability=ReliabilityPolicy.BEST_EFFORT)
-FUTURE_TOLERANCE_NS = 1_000_000_000
 
 
 class VoNode(Node):
@@ -70,9 +70,9 @@ class VoNode(Node):
         self.intrinsics = None
         self._lock = threading.Lock()
         self._path = collections.deque(maxlen=self.options.path_max_length)
-        self._skipped = collections.Counter()
         self._last_stamp_ns = None
-        self._started = self.get_clock().now()
+        self.intake = SensorIntake(lambda: self.get_clock().now().nanoseconds, self._warn,
+                                   self.options.camera_info_timeout_s)
         self._make_io()
         self.get_logger().info('vo_node ready: waiting for camera_info, image and imu')
 
@@ -137,62 +137,36 @@ class VoNode(Node):
         return dataclasses.replace(config, extrinsics=dataclasses.replace(config.extrinsics,
                                                                           **changes))
 
-    # --- callbacks (thin: convert, check, hand over) --------------------------------------
-    def _skip(self, reason, err=None):
-        with self._lock:
-            self._skipped[reason] += 1
-        self.get_logger().warning(f'skipped a message: {reason}{f" ({err})" if err else ""}',
-                                  throttle_duration_sec=5.0)
+    # --- callbacks (thin: vet, hand over) -------------------------------------------------
+    def _warn(self, text):
+        self.get_logger().warning(text, throttle_duration_sec=5.0)
 
     def _on_camera_info(self, msg):
-        if self.intrinsics is not None:
-            return
-        try:
-            self.intrinsics = conversions.camera_info_from_msg(msg)
-        except BrightVOError as err:
-            self._skip('bad camera_info', err)
+        self.intake.camera_info(msg)
 
     def _on_image(self, msg):
-        self._take_image(msg, conversions.image_from_msg)
+        self._take_image(self.intake.image(msg))
 
     def _on_compressed(self, msg):
-        self._take_image(msg, conversions.compressed_image_from_msg)
+        self._take_image(self.intake.image(msg, compressed=True))
 
-    def _take_image(self, msg, decode):
-        if self.intrinsics is None:
-            waited = (self.get_clock().now() - self._started).nanoseconds * 1e-9
-            if waited > self.options.camera_info_timeout_s:
-                self.get_logger().warning(f'no camera_info for {waited:.0f} s: images wait',
-                                          throttle_duration_sec=5.0)
-            self._skip('image before camera_info')
-            return
-        try:
-            frame = decode(msg)
-        except BrightVOError as err:
-            self._skip('bad image', err)
-            return
-        if (frame.width, frame.height) != (self.intrinsics.width, self.intrinsics.height):
-            self._skip(f'image size {frame.width}x{frame.height} differs from camera_info')
-            return
-        if self._from_the_future(frame.t_ns):
+    def _take_image(self, frame):
+        if frame is None:
             return
         if self._last_stamp_ns is not None and frame.t_ns < self._last_stamp_ns:
             self.get_logger().warning('image stamps went backwards (bag loop?): the '
                                       'estimator resets')
         self._last_stamp_ns = frame.t_ns
         if self.estimator is None:
+            self.intrinsics = self.intake.intrinsics
             self._start_estimator(frame.frame_id, self._imu_frame)
         self.estimator.add_image(frame)
 
     _imu_frame = ''
 
     def _on_imu(self, msg):
-        try:
-            sample = conversions.imu_from_msg(msg)
-        except BrightVOError as err:
-            self._skip('bad imu', err)
-            return
-        if self._from_the_future(sample.t_ns):
+        sample = self.intake.imu(msg)
+        if sample is None:
             return
         self._imu_frame = sample.frame_id
         if self.estimator is None:
@@ -202,13 +176,6 @@ class VoNode(Node):
             frames = self.config.frames
             self.imu_rate_pub.publish(self.encoder.odometry(propagated, frames.odom_frame,
                                                             frames.base_frame))
-
-    def _from_the_future(self, t_ns):
-        now = self.get_clock().now().nanoseconds
-        if now > 0 and t_ns > now + FUTURE_TOLERANCE_NS:
-            self._skip('stamp in the future')
-            return True
-        return False
 
     def _on_reset(self, request, response):
         if self.estimator is not None:
@@ -233,8 +200,7 @@ class VoNode(Node):
     def _publish_diagnostics(self):
         status = DiagnosticStatus(name='brightvo: vo_node', hardware_id='brightvo')
         values = dict(self.estimator.diagnostics()) if self.estimator else {}
-        with self._lock:
-            values.update({f'skipped: {k}': v for k, v in self._skipped.items()})
+        values.update({f'skipped: {k}': v for k, v in self.intake.skipped.items()})
         status.level = DiagnosticStatus.OK if self.estimator else DiagnosticStatus.WARN
         status.message = 'running' if self.estimator else 'waiting for camera_info and image'
         status.values = [KeyValue(key=str(k), value=str(v)) for k, v in sorted(values.items())]

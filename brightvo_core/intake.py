@@ -1,0 +1,109 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+SensorIntake: the checks every live message passes before it reaches the estimator.
+
+ROS-free, so each bad input has a test here; the node calls it from its callbacks. A bad
+message is skipped, counted by reason and warned about (the caller throttles the warnings);
+nothing raises and the stream goes on.
+"""
+
+import collections
+
+from brightvo_core.datasets.messages import (
+    camera_info_from_msg,
+    compressed_image_from_msg,
+    image_from_msg,
+    imu_from_msg,
+)
+from brightvo_core.errors import BrightVOError
+
+FUTURE_TOLERANCE_NS = 1_000_000_000
+
+
+class SensorIntake:
+    """
+    Decode and vet camera_info, image and IMU messages.
+
+    ``now_ns``: the node's clock (simulated time when replaying); ``warn``: called with one
+    line per problem.
+    """
+
+    def __init__(self, now_ns, warn, camera_info_timeout_s=5.0):
+        self.now_ns = now_ns
+        self.warn = warn
+        self.camera_info_timeout_ns = int(camera_info_timeout_s * 1e9)
+        self.intrinsics = None
+        self.skipped = collections.Counter()
+        self._started_ns = now_ns()
+        self._last_imu_ns = None
+
+    def _skip(self, reason, detail=''):
+        self.skipped[reason] += 1
+        self.warn(f'skipped a message: {reason}{f" ({detail})" if detail else ""}')
+        return None
+
+    def camera_info(self, msg):
+        """Keep the first valid CameraInfo; returns it (or None when this one is bad)."""
+        if self.intrinsics is not None:
+            return self.intrinsics
+        try:
+            self.intrinsics = camera_info_from_msg(msg)
+        except BrightVOError as err:
+            return self._skip('bad camera_info', err)
+        return self.intrinsics
+
+    def image(self, msg, compressed=False):
+        """Return an ImageFrame fit for the estimator, or None (skipped and counted)."""
+        if self.intrinsics is None:
+            waited_ns = self.now_ns() - self._started_ns
+            if waited_ns > self.camera_info_timeout_ns:
+                self.warn(f'no camera_info for {waited_ns * 1e-9:.0f} s: images are waiting')
+            self.skipped['image before camera_info'] += 1
+            return None
+        try:
+            frame = (compressed_image_from_msg if compressed else image_from_msg)(msg)
+        except BrightVOError as err:
+            return self._skip('bad image', err)
+        size = (frame.width, frame.height)
+        expected = (self.intrinsics.width, self.intrinsics.height)
+        if size != expected:
+            return self._skip('image size differs from camera_info',
+                              f'{size[0]}x{size[1]}, camera_info {expected[0]}x{expected[1]}')
+        if self._future(frame.t_ns):
+            return self._skip('image stamp in the future')
+        return frame
+
+    def imu(self, msg):
+        """Return an ImuSample, or None (skipped and counted)."""
+        try:
+            sample = imu_from_msg(msg)
+        except BrightVOError as err:
+            return self._skip('bad imu', err)
+        if self._future(sample.t_ns):
+            return self._skip('imu stamp in the future')
+        last = self._last_imu_ns
+        if last is not None and sample.t_ns <= last - FUTURE_TOLERANCE_NS:
+            # a clock jump (bag loop): passed on, the estimator resets on it
+            self.warn(f'IMU stamps jumped back {(last - sample.t_ns) * 1e-9:.1f} s')
+        elif last is not None and sample.t_ns <= last:
+            self._last_imu_ns = max(last, sample.t_ns)
+            return self._skip('imu stamp not after the previous one')
+        self._last_imu_ns = sample.t_ns
+        return sample
+
+    def _future(self, t_ns):
+        now = self.now_ns()
+        return now > 0 and t_ns > now + FUTURE_TOLERANCE_NS
