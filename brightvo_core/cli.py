@@ -141,7 +141,7 @@ def cmd_simulate(args):
     from tqdm import tqdm
 
     spec = SimulationSpec(args.condition, args.duration, args.seed, args.scale,
-                          compress=args.compress).validate()
+                          compress=args.compress, gnss_hz=args.gnss_hz).validate()
     total = int(spec.duration_s * spec.camera_hz)
     with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
         summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
@@ -163,6 +163,8 @@ def add_simulate(sub):
     p.add_argument('--scale', type=float, default=1.0,
                    help='image size relative to KITTI 1241x376 (default 1)')
     p.add_argument('--compress', action='store_true', help='PNG CompressedImage in the bag')
+    p.add_argument('--gnss-hz', type=float, default=0.0,
+                   help='also write NavSatFix at this rate (0.5 m noise; default off)')
     p.add_argument('--out', required=True, help='output folder')
     p.add_argument('--overwrite', action='store_true', help='replace an existing output')
     p.set_defaults(func=cmd_simulate)
@@ -184,7 +186,7 @@ def cmd_run(args):
         t = config.topics
         total = bag.message_count([name for name in (
             t.image, t.image + '/compressed', t.right_image, t.right_image + '/compressed',
-            t.imu, t.ground_truth) if name in bag.topics])
+            t.imu, t.gnss, t.ground_truth) if name in bag.topics])
 
     def one_pass(mode, label):
         cfg = dataclasses.replace(config, backend=dataclasses.replace(config.backend, mode=mode))

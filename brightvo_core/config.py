@@ -148,10 +148,12 @@ class ExtrinsicsConfig:
     body_cam_quat_xyzw: tuple[float, ...] = (-0.5, 0.5, -0.5, 0.5)
     body_imu_xyz_m: tuple[float, ...] = (0.0, 0.0, 0.0)
     body_imu_quat_xyzw: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)
+    body_gnss_xyz_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # the GNSS antenna's lever arm
 
     def validate(self):
         for name, size in (('body_cam_xyz_m', 3), ('body_cam_quat_xyzw', 4),
-                           ('body_imu_xyz_m', 3), ('body_imu_quat_xyzw', 4)):
+                           ('body_imu_xyz_m', 3), ('body_imu_quat_xyzw', 4),
+                           ('body_gnss_xyz_m', 3)):
             _check_vector('extrinsics', name, getattr(self, name), size)
         for name in ('body_cam_quat_xyzw', 'body_imu_quat_xyzw'):
             norm = sum(v * v for v in getattr(self, name)) ** 0.5
@@ -212,6 +214,11 @@ class BackendConfig:
     max_gyro_bias_rad_s: float = 0.5
     max_accel_bias_m_s2: float = 2.0
     max_position_sigma_m: float = 1e3
+    # GNSS: fixes are tied to the smoother's frame by a heading + offset fitted once the
+    # vehicle has driven this far with fixes; a fix's sigma is never taken below the floor
+    gnss_align_distance_m: float = 30.0
+    gnss_min_sigma_m: float = 0.3
+    gnss_max_time_offset_s: float = 0.06
 
     def validate(self):
         if self.factorization not in ('QR', 'CHOLESKY'):

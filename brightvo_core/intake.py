@@ -25,6 +25,7 @@ import collections
 from brightvo_core.datasets.messages import (
     camera_info_from_msg,
     compressed_image_from_msg,
+    gnss_from_msg,
     image_from_msg,
     imu_from_msg,
 )
@@ -103,6 +104,16 @@ class SensorIntake:
             return self._skip('imu stamp not after the previous one')
         self._last_imu_ns = sample.t_ns
         return sample
+
+    def gnss(self, msg):
+        """Return a GnssFix, or None (skipped and counted)."""
+        try:
+            fix = gnss_from_msg(msg)
+        except BrightVOError as err:
+            return self._skip('bad gnss', err)
+        if self._future(fix.t_ns):
+            return self._skip('gnss stamp in the future')
+        return fix
 
     def _future(self, t_ns):
         now = self.now_ns()

@@ -45,6 +45,7 @@ class OnlineEstimator:
         self.counters = collections.Counter()
         self.latency_ms = collections.deque(maxlen=200)
         self._imu = collections.deque(maxlen=_IMU_QUEUE)
+        self._gnss = collections.deque(maxlen=100)
         self._frame = None
         self._lock = threading.Condition()
         self._reset_reason = None
@@ -61,6 +62,10 @@ class OnlineEstimator:
             self._imu.append(sample)
             self.counters['imu in'] += 1
         return self.propagator.add(sample)
+
+    def add_gnss(self, fix):
+        with self._lock:
+            self._gnss.append(fix)
 
     def add_image(self, frame):
         """Offer a frame; an older frame still waiting is dropped (and counted)."""
@@ -116,6 +121,7 @@ class OnlineEstimator:
                 self.pipeline.reset(reason)
             for sample in imu:
                 self.pipeline.add_imu(sample)
+            self._drain_imu()  # and the GNSS fixes queued meanwhile
             if item is not None:
                 self._process(*item)
 
@@ -123,8 +129,12 @@ class OnlineEstimator:
         with self._lock:
             imu = list(self._imu)
             self._imu.clear()
+            gnss = list(self._gnss)
+            self._gnss.clear()
         for sample in imu:
             self.pipeline.add_imu(sample)
+        for fix in gnss:
+            self.pipeline.add_gnss(fix)
 
     def _await_imu(self, frame):
         """

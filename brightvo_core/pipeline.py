@@ -25,6 +25,7 @@ import collections
 import logging
 import time
 
+from brightvo_core.backend.gnss import GnssAligner
 from brightvo_core.backend.initialisation import initial_state, is_still
 from brightvo_core.backend.smoother import SlidingWindowSmoother
 from brightvo_core.errors import EstimatorError
@@ -78,6 +79,7 @@ class VioPipeline:
         self._still_since_ns = None
         self._accel_at_rest = None
         self._first_frame_ns = None
+        self.gnss = GnssAligner(config.backend, config.extrinsics.body_gnss_xyz_m)
 
     @property
     def uses_imu(self):
@@ -88,12 +90,17 @@ class VioPipeline:
         if self.uses_imu:
             self.imu.add(sample)
 
+    def add_gnss(self, fix):
+        """Take one GnssFix; it constrains the keyframe nearest in time once aligned."""
+        self.gnss.add(fix)
+
     def reset(self, reason='requested'):
         """Start over from the next frame; the reason is logged and counted."""
         LOG.warning('pipeline reset: %s', reason)
         self.counters[f'reset: {reason.split(" (")[0]}'] += 1
         self.counters['resets'] += 1
         self.smoother.reset()
+        self.gnss.reset()
         self._init_ns = None
         self._last_vo_ns = None
 
@@ -191,10 +198,12 @@ class VioPipeline:
         self._still_since_ns = (self._still_since_ns or previous.t_ns) if still else None
         settled = still and (frame.t_ns - self._still_since_ns
                              >= self.config.backend.still_settle_s * 1e9)
+        last = self.smoother.last
+        gnss = self.gnss.measurements(last.index + 1, frame.t_ns, last)
         start = time.perf_counter()
         try:
             recovered = self.smoother.add_keyframe(frame.t_ns, segment, relative, still,
-                                                   settled)
+                                                   settled, gnss)
         except EstimatorError as err:
             self.reset(str(err).splitlines()[0])
             return None
@@ -205,6 +214,7 @@ class VioPipeline:
         if problem:
             self.reset(problem)
             return None
+        self.gnss.observe(state)
         return state
 
     def _still(self, segment, relative):

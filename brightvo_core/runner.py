@@ -36,7 +36,7 @@ from brightvo_core.evaluation.trajectory import Trajectory, write_kitti, write_t
 from brightvo_core.fileio import write_text_atomic
 from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.pipeline import VioPipeline
-from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample, OdometrySample
+from brightvo_core.types import CameraIntrinsics, GnssFix, ImageFrame, ImuSample, OdometrySample
 import numpy as np
 
 LOG = logging.getLogger(__name__)
@@ -157,8 +157,8 @@ def run_pass(path, config, frontend, progress=None):
                                 f'it has {", ".join(sorted(available))}')
         right_topic = (_image_topic(topics.right_image, available)
                        if getattr(frontend, 'name', '') == 'stereo' else None)
-        wanted = [t for t in (image_topic, right_topic, topics.imu, topics.ground_truth)
-                  if t in available]
+        wanted = [t for t in (image_topic, right_topic, topics.imu, topics.gnss,
+                              topics.ground_truth) if t in available]
         pairs = StereoPairing(right_topic is not None)
         try:
             for i, message in enumerate(bag.messages(wanted)):
@@ -172,6 +172,8 @@ def run_pass(path, config, frontend, progress=None):
                             states.append(state)
                 elif isinstance(value, OdometrySample):
                     truth.append(value)
+                elif isinstance(value, GnssFix):
+                    pipeline.add_gnss(value)
                 if progress:
                     progress(i + 1)
         except KeyboardInterrupt:
@@ -181,6 +183,7 @@ def run_pass(path, config, frontend, progress=None):
     elapsed = time.perf_counter() - start
     counters = dict(pipeline.counters)
     counters.update({f'imu {k}': v for k, v in pipeline.imu.counts.items()})
+    counters.update(pipeline.gnss.counters)
     counters['bad messages skipped'] = skipped
     return RunResult(config.backend.mode, states, truth, counters, pipeline.timings.summary(),
                      counters.get('frames', 0) / max(elapsed, 1e-9), interrupted)

@@ -15,13 +15,13 @@
 """
 ``ros2 run brightvo_ros vo_node``: visual-inertial odometry for a navigation stack.
 
-Subscribes to ``image`` (or ``image/compressed``), ``camera_info`` and ``imu`` (relative names:
-remap them in launch); publishes ``odom`` (nav_msgs/Odometry per frame), ``odom/imu_rate``
-(propagated at the IMU rate), ``path`` (nav_msgs/Path), TF ``odom -> base_link`` and
-/diagnostics; serves ``~/reset`` (std_srvs/Trigger). Callbacks
-only convert and hand over; the estimator runs on its own thread (brightvo_core.online), so
-IMU callbacks never wait for a forward pass, and a frame arriving while one is processed
-replaces the waiting one (counted in diagnostics).
+Subscribes to ``image`` (or ``image/compressed``), ``camera_info``, ``imu`` and optionally
+``gnss`` (sensor_msgs/NavSatFix); relative names, remapped in launch. Publishes ``odom``
+(nav_msgs/Odometry per frame), ``odom/imu_rate`` (propagated at the IMU rate), ``path``
+(nav_msgs/Path), TF ``odom -> base_link`` and /diagnostics; serves ``~/reset``
+(std_srvs/Trigger). Callbacks only vet and hand over; the estimator runs on its own thread
+(brightvo_core.online), so IMU callbacks never wait for a forward pass, and a frame arriving
+while one is processed replaces the waiting one (counted in diagnostics).
 """
 
 import collections
@@ -48,7 +48,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 from rclpy.time import Time
-from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, NavSatFix
 from std_srvs.srv import Trigger
 from tf2_ros import Buffer, TransformBroadcaster, TransformListener
 
@@ -88,6 +88,8 @@ class VoNode(Node):
         self.create_subscription(CameraInfo, 'camera_info', self._on_camera_info,
                                  qos_profile_sensor_data, qos_overriding_options=overrides)
         self.create_subscription(Imu, 'imu', self._on_imu, IMU_QOS,
+                                 qos_overriding_options=overrides)
+        self.create_subscription(NavSatFix, 'gnss', self._on_gnss, qos_profile_sensor_data,
                                  qos_overriding_options=overrides)
         self.odom_pub = self.create_publisher(Odometry, 'odom', 10,
                                               qos_overriding_options=overrides)
@@ -176,6 +178,11 @@ class VoNode(Node):
             frames = self.config.frames
             self.imu_rate_pub.publish(self.encoder.odometry(propagated, frames.odom_frame,
                                                             frames.base_frame))
+
+    def _on_gnss(self, msg):
+        fix = self.intake.gnss(msg)
+        if fix is not None and self.estimator is not None:
+            self.estimator.add_gnss(fix)
 
     def _on_reset(self, request, response):
         if self.estimator is not None:

@@ -70,3 +70,9 @@ def no_motion(backend, dt_s, settled):
 def unconstrained_velocity():
     """Without IMU the velocity is not observed; a weak prior keeps the system solvable."""
     return gtsam.noiseModel.Isotropic.Sigma(3, 30.0)
+
+
+def gnss_position(cov_enu_aligned, floor_sigma_m):
+    """Weigh a GNSS fix by its own covariance (in the smoother frame), floored."""
+    cov = 0.5 * (np.asarray(cov_enu_aligned, float) + np.asarray(cov_enu_aligned, float).T)
+    return gtsam.noiseModel.Gaussian.Covariance(cov + np.eye(3) * floor_sigma_m ** 2)

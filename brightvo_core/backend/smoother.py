@@ -63,6 +63,7 @@ class SlidingWindowSmoother:
         self.imu_config = config.imu
         self.T_body_cam = config.extrinsics.T_body_cam
         self._cam_to_body_adjoint = gtsam.Pose3(self.T_body_cam).AdjointMap()
+        self._gnss_lever = np.asarray(config.extrinsics.body_gnss_xyz_m, float)
         self.pim_params = preintegration_params(config.imu, config.extrinsics.T_body_imu)
         self._smoother = None
         self._last = None
@@ -149,12 +150,14 @@ class SlidingWindowSmoother:
         return T_body, cov
 
     def add_keyframe(self, t_ns, imu_segment=None, relative_pose=None, still=False,
-                     settled=False):
+                     settled=False, gnss=None):
         """
         Add keyframe k after the last one and optimise; read it back with ``estimate``.
 
         ``still``: the vehicle stands still (zero-velocity and no-motion factors); ``settled``:
-        it has for a while, so those factors tighten. At least one of imu_segment and
+        it has for a while, so those factors tighten. ``gnss``: (keyframe index, antenna
+        position, 3x3 covariance) triples in the smoother's frame, for this keyframe or the
+        previous one. At least one of imu_segment and
         relative_pose must be given. A failed update re-seeds
         the window at the predicted state with inflated uncertainty; then this returns True.
         """
@@ -194,6 +197,10 @@ class SlidingWindowSmoother:
                                               noise.zero_velocity(self.backend, settled)))
             graph.add(gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(),
                                                noise.no_motion(self.backend, dt_s, settled)))
+        for index, position, cov in gnss or ():
+            graph.add(gtsam.GPSFactorArm(X(index), np.asarray(position, float),
+                                         self._gnss_lever,
+                                         noise.gnss_position(cov, self.backend.gnss_min_sigma_m)))
         values.insert(X(k), pose)
         values.insert(V(k), np.asarray(velocity, float))
         values.insert(B(k), last.bias)

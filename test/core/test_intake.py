@@ -119,3 +119,13 @@ def test_bad_camera_info_waits_for_a_good_one(intake, enc):
     assert intake.camera_info(bad) is None
     assert intake.skipped['bad camera_info'] == 1
     assert intake.camera_info(enc.camera_info(0, INTRINSICS)) == INTRINSICS
+
+
+def test_gnss_fixes_pass_and_bad_ones_are_skipped(intake, enc):
+    from brightvo_core.types import GnssFix
+
+    good = enc.navsatfix(GnssFix(99 * S, 48.1, 11.5, 520.0))
+    assert intake.gnss(good).latitude_deg == 48.1
+    good.latitude = float('nan')
+    assert intake.gnss(good) is None
+    assert intake.skipped['bad gnss'] == 1

@@ -58,7 +58,9 @@ START_NS = 1_000_000_000  # stamps start at 1 s, so no message has a zero stamp
 TOPICS = {'image': '/camera/image_raw', 'camera_info': '/camera/camera_info',
           'right_image': '/camera/right/image_raw',
           'right_camera_info': '/camera/right/camera_info', 'imu': '/imu/data',
-          'ground_truth': '/ground_truth/odom', 'tf_static': '/tf_static'}
+          'ground_truth': '/ground_truth/odom', 'tf_static': '/tf_static', 'gnss': '/gnss/fix'}
+GNSS_ORIGIN = (48.1375, 11.5755, 520.0)  # the simulated world's x = east, y = north
+GNSS_SIGMA_M = (0.5, 0.5, 1.0)
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,7 @@ class SimulationSpec:
     imu_hz: float = 200.0
     compress: bool = False
     stereo: bool = True
+    gnss_hz: float = 0.0  # > 0: NavSatFix of the antenna (at base_link) with 0.5 m noise
 
     def validate(self):
         if self.condition not in CONDITIONS:
@@ -131,6 +134,8 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
         (tmp / 'poses').mkdir()
         with BagWriter(tmp / 'sim.mcap') as bag:
             _write_static(bag, intrinsics)
+            if spec.gnss_hz > 0:
+                _write_gnss(bag, motion, spec)
             stats = _write_frames(spec, motion, imu, renderer, bag, seq, tmp, n_frames,
                                   frame_dt_ns, progress)
         (seq / 'calib.txt').write_text(_calib_rows(intrinsics))
@@ -143,6 +148,20 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
                    'width': intrinsics.width, 'height': intrinsics.height, **stats}
         (tmp / 'simulation.json').write_text(json.dumps(summary, indent=2) + '\n')
     return summary
+
+
+def _write_gnss(bag, motion, spec):
+    from brightvo_core.geodesy import wgs84_from_enu
+    from brightvo_core.types import GnssFix
+
+    rng = np.random.default_rng(spec.seed + 3)
+    dt_ns = round(1e9 / spec.gnss_hz)
+    cov = np.diag(np.square(GNSS_SIGMA_M))
+    for t_ns in range(0, int(spec.duration_s * 1e9), dt_ns):
+        p = motion.sample([t_ns / 1e9]).T_world_body[0, :3, 3]
+        noisy = p + rng.normal(0.0, 1.0, 3) * np.array(GNSS_SIGMA_M)
+        fix = GnssFix(START_NS + t_ns, *wgs84_from_enu(noisy, GNSS_ORIGIN), cov)
+        bag.write(TOPICS['gnss'], fix.t_ns, bag.encoder.navsatfix(fix))
 
 
 def _right_intrinsics(intrinsics):

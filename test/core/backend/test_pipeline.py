@@ -286,3 +286,47 @@ def test_a_pipeline_that_needs_a_front_end_says_so(config):
 
     with pytest.raises(EstimatorError, match='needs a front end'):
         VioPipeline(config, None)
+
+
+def gnss_fixes(drive, rate_hz=5.0, sigma_m=0.5, seed=8):
+    """NavSatFix-like fixes of the true antenna position (world x = east, y = north)."""
+    from brightvo_core.geodesy import wgs84_from_enu
+    from brightvo_core.types import GnssFix
+
+    rng = np.random.default_rng(seed)
+    origin = (48.1375, 11.5755, 520.0)
+    stamps = np.arange(1 * S + 10_000_000, drive.frame_t_ns[-1], int(S / rate_hz))
+    positions = drive.motion.sample(stamps / 1e9).T_world_body[:, :3, 3]
+    cov = np.diag([sigma_m ** 2, sigma_m ** 2, (2 * sigma_m) ** 2])
+    return [GnssFix(int(t), *wgs84_from_enu(p + rng.normal(0, 1, 3) * np.sqrt(np.diag(cov)),
+                                            origin), cov)
+            for t, p in zip(stamps, positions, strict=True)]
+
+
+def test_gnss_bounds_the_drift(config):
+    drive = make_drive(config, 120.0, seed=4)
+    fixes = gnss_fixes(drive)
+    results = {}
+    for use_gnss in (False, True):
+        cfg = with_backend(config, mode='fused')
+        frontend = NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam, seed=5)
+        pipeline = VioPipeline(cfg, frontend)
+        items = drive.events() + (fixes if use_gnss else [])
+        items.sort(key=lambda x: x.t_ns)
+        states = {}
+        for item in items:
+            if isinstance(item, ImuSample):
+                pipeline.add_imu(item)
+            elif hasattr(item, 'latitude_deg'):
+                pipeline.add_gnss(item)
+            else:
+                state = pipeline.add_image(item)
+                if state is not None:
+                    states[item.t_ns] = state
+        results[use_gnss] = (pipeline, evaluate(*trajectories(states, drive)))
+    without, with_gnss = results[False][1], results[True][1]
+    pipeline = results[True][0]
+    assert pipeline.gnss.counters['gnss alignments'] == 1
+    assert pipeline.gnss.counters['gnss factors'] > 300
+    assert with_gnss['ate_rmse_m'] < 0.5 * without['ate_rmse_m'], (with_gnss, without)
+    assert with_gnss['ate_rmse_m'] < 1.0
