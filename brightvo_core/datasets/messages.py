@@ -24,6 +24,7 @@ from brightvo_core.errors import DatasetError
 from brightvo_core.geometry import make_transform, quat_xyzw_from_rotation, rotation_from_quat_xyzw
 from brightvo_core.types import (
     CameraIntrinsics,
+    EstimatorStatus,
     GnssFix,
     ImageFrame,
     ImuSample,
@@ -42,6 +43,11 @@ IMAGE_ENCODINGS = {
     'bgra8': (4, 1, 'rgb8', [2, 1, 0]),
 }
 _NAVSAT_STATUS_NO_FIX = -1
+_MIN_VARIANCE = 1e-12  # a consumer must never see a zero variance (it means "exact")
+# Published covariance multipliers: consumers (robot_localization, Nav2) lean on us less when
+# the estimate is only initialising, runs on IMU alone or has just been re-seeded.
+STATUS_INFLATION = {EstimatorStatus.INITIALISING: 4.0, EstimatorStatus.IMU_ONLY: 4.0,
+                    EstimatorStatus.DEGRADED: 10.0, EstimatorStatus.RESET: 100.0}
 _UNKNOWN_COVARIANCE = 1e6  # variance reported where a field has none: "do not trust"
 
 
@@ -326,9 +332,10 @@ class MessageEncoder:
         """
         Build a nav_msgs/Odometry from a StateEstimate: its continuous odom pose.
 
-        The covariance turns from the smoother's world axes into odom axes. The twist is the
-        body-frame velocity, as REP-105 puts it in the child frame; a twist covariance the
-        estimate lacks is marked unknown (large), never zero.
+        The covariance turns from the smoother's world axes into odom axes, is inflated when
+        the estimate is worth less than usual (STATUS_INFLATION) and never has a zero on its
+        diagonal. The twist is the body-frame velocity, as REP-105 puts it in the child frame;
+        a twist covariance the estimate lacks is marked unknown (large).
         """
         R = state.T_world_body[:3, :3]
         twist = self._new('geometry_msgs/msg/Twist',
@@ -337,7 +344,10 @@ class MessageEncoder:
         twist_cov = (state.twist_covariance_ros if state.twist_covariance_ros is not None
                      else np.eye(6) * _UNKNOWN_COVARIANCE)
         R_odom_world = np.kron(np.eye(2), state.T_odom_body[:3, :3] @ R.T)
-        pose_cov = R_odom_world @ state.pose_covariance_ros @ R_odom_world.T
+        inflation = STATUS_INFLATION.get(state.status, 1.0)
+        pose_cov = inflation * (R_odom_world @ state.pose_covariance_ros @ R_odom_world.T)
+        pose_cov += np.eye(6) * _MIN_VARIANCE
+        twist_cov = inflation * np.array(twist_cov) + np.eye(6) * _MIN_VARIANCE
         return self._new(
             'nav_msgs/msg/Odometry', header=self.header(state.t_ns, odom_frame),
             child_frame_id=base_frame,

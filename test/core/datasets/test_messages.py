@@ -218,3 +218,16 @@ def test_ground_truth_odometry_round_trip(enc):
     back = odometry_from_msg(enc.odometry_sample(sample))
     np.testing.assert_allclose(back.T_world_body, sample.T_world_body, atol=1e-12)
     np.testing.assert_allclose(back.velocity_world_m_s, sample.velocity_world_m_s, atol=1e-12)
+
+
+def test_published_covariance_is_inflated_when_degraded_and_never_zero(enc):
+    from brightvo_core.types import EstimatorStatus
+
+    zero = np.zeros((6, 6))
+    tracking = enc.odometry(StateEstimate(1, np.eye(4), np.zeros(3), np.eye(6) * 0.01),
+                            'odom', 'base_link')
+    degraded = enc.odometry(StateEstimate(1, np.eye(4), np.zeros(3), np.eye(6) * 0.01,
+                                          status=EstimatorStatus.DEGRADED), 'odom', 'base_link')
+    exact = enc.odometry(StateEstimate(1, np.eye(4), np.zeros(3), zero), 'odom', 'base_link')
+    assert degraded.pose.covariance[0] == pytest.approx(10 * tracking.pose.covariance[0])
+    assert np.all(np.diag(np.asarray(exact.pose.covariance).reshape(6, 6)) > 0)
