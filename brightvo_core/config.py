@@ -54,7 +54,6 @@ class TopicsConfig:
     tf_static: str = '/tf_static'
     odom: str = '/brightvo/odom'
     path: str = '/brightvo/path'
-    tf: str = '/tf'
 
     def validate(self):
         for f in dataclasses.fields(self):
