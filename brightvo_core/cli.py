@@ -41,9 +41,9 @@ def _json_safe(value):
 
 
 def _detect_format(path):
-    from brightvo_core.evaluation.trajectory import _data_lines
+    from brightvo_core.evaluation.trajectory import data_lines
 
-    for _, fields in _data_lines(path):
+    for _, fields in data_lines(path):
         return 'tum' if len(fields) == 8 else 'kitti'
     return 'kitti'
 

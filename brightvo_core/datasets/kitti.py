@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from brightvo_core.errors import DatasetError
-from brightvo_core.evaluation.trajectory import _data_lines, read_kitti, read_times, seconds_to_ns
+from brightvo_core.evaluation.trajectory import data_lines, read_kitti, read_times, seconds_to_ns
 from brightvo_core.geometry import invert_transform, make_transform, R_BODY_OPTICAL
 from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample
 import cv2
@@ -41,7 +41,7 @@ def read_calib(path):
     """Map row name -> values of a KITTI calib.txt ('P0: 12 numbers' per line)."""
     rows = {}
     path = Path(path)
-    for number, fields in _data_lines(path):
+    for number, fields in data_lines(path):
         name = fields[0].rstrip(':')
         try:
             rows[name] = np.array([float(v) for v in fields[1:]])
@@ -165,7 +165,7 @@ class KittiSequence:
 def read_imu_file(path):
     """KiC4R imu.txt -> [ImuSample]; stamps must increase, values be finite."""
     samples, previous = [], None
-    for number, fields in _data_lines(path):
+    for number, fields in data_lines(path):
         if len(fields) != 7:
             raise DatasetError(f'{path}:{number}: expected 7 values (t_s gyro_xyz accel_xyz), '
                                f'got {len(fields)}')

@@ -93,7 +93,7 @@ def ns_to_seconds_str(t_ns):
     return f'{sign}{seconds}.{nanos:09d}'
 
 
-def _data_lines(path):
+def data_lines(path):
     """Yield (line number, fields) for each non-empty, non-comment line of a text file."""
     path = Path(path)
     try:
@@ -137,7 +137,7 @@ def _check_increasing(stamps, numbers, path):
 def read_times(path):
     """Read a KITTI times.txt (one timestamp in seconds per line) into an int ns array."""
     stamps, numbers = [], []
-    for number, fields in _data_lines(path):
+    for number, fields in data_lines(path):
         if len(fields) != 1:
             raise DatasetError(f'{path}:{number}: expected 1 value (seconds), got {len(fields)}')
         try:
@@ -158,7 +158,7 @@ def read_kitti(path, times_path=None):
     """
     poses, stamps, numbers = [], [], []
     width = None
-    for number, fields in _data_lines(path):
+    for number, fields in data_lines(path):
         if width is None and len(fields) in (12, 13):
             width = len(fields)
         if len(fields) != width:
@@ -187,7 +187,7 @@ def read_kitti(path, times_path=None):
 def read_tum(path):
     """Read a TUM trajectory file: ``t x y z qx qy qz qw`` per line, '#' comments allowed."""
     poses, stamps, numbers = [], [], []
-    for number, fields in _data_lines(path):
+    for number, fields in data_lines(path):
         if len(fields) != 8:
             raise DatasetError(f'{path}:{number}: expected 8 values (t x y z qx qy qz qw), '
                                f'got {len(fields)}')
