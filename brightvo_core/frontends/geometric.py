@@ -33,6 +33,7 @@ import numpy as np
 
 LOG = logging.getLogger(__name__)
 _UNOBSERVED_TRANSLATION_M = 100.0
+_STATIC_FLOW_PX = 0.3  # a 0.05 deg turn moves a 720 px focal length image by ~0.6 px
 
 
 @dataclass(frozen=True)
@@ -141,6 +142,11 @@ class GeometricFrontend:
 
     def _rotation_only(self, previous, current, p0, p1, flow, darkness):
         """Too little parallax: rotation from the homography, translation zero."""
+        if flow < _STATIC_FLOW_PX:
+            # the image did not move: no rotation either (a homography fitted to sub-pixel
+            # noise would invent a few mrad)
+            cov = self._covariance(len(p0), darkness, _UNOBSERVED_TRANSLATION_M)
+            return RelativePose(previous.t_ns, current.t_ns, np.eye(4), cov, metric=True)
         H, mask = cv2.findHomography(p0, p1, cv2.RANSAC, 2.0)
         if H is None:
             return None

@@ -28,9 +28,12 @@ from brightvo_core.datasets.simulator.world import GROUND_RES_M
 import cv2
 import numpy as np
 
-_AZIMUTH_BINS = 3072
+_AZIMUTH_BINS = 2048  # 0.04 deg per bin at KITTI's field of view: half a pixel
 _FAR_M = 400.0
 _LAMP_RANGE_M = 70.0
+_GAMMA_STEPS = 16
+_GAMMA_TABLE = np.clip(255.0 * np.power(np.arange(256 * _GAMMA_STEPS) / (255.0 * _GAMMA_STEPS),
+                                        1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -140,28 +143,38 @@ class Renderer:
         idx = self._visible_segments(o, lo, hi)
         if len(idx) == 0:
             return np.full(n, np.inf, np.float32), None, None, None
-        bins = np.linspace(lo, hi, _AZIMUTH_BINS)
+        s_bin, u_bin, height_bin, seg_bin = self._azimuth_table(o, lo, hi, idx)
+        # per pixel: only look-ups in the azimuth table, then the ray's slope decides
+        k = ((azimuth - lo) * ((_AZIMUTH_BINS - 1) / max(hi - lo, 1e-12)) + 0.5).astype(np.int32)
+        np.clip(k, 0, _AZIMUTH_BINS - 1, out=k)
+        t = s_bin[k] / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+        z = o[2] + t * d[:, 2]
+        t[(z < 0) | (z > height_bin[k])] = np.inf
+        return t, u_bin[k], z, seg_bin[k]
+
+    def _azimuth_table(self, o, lo, hi, idx):
+        """
+        Cast one ray per azimuth bin against the visible facades, in 2-D.
+
+        Returns per bin: the horizontal distance to the nearest facade, the texture
+        coordinate along it, its building height and its segment index.
+        """
+        f = self.world.facades
+        bins = np.linspace(lo, hi, _AZIMUTH_BINS, dtype=np.float32)
         ray = np.stack([np.cos(bins), np.sin(bins)], axis=1)  # (B, 2)
-        a, b = f.start[idx] - o[:2], f.end[idx] - o[:2]  # (S, 2)
-        e = b - a
+        a = (f.start[idx] - o[:2]).astype(np.float32)  # (S, 2)
+        e = (f.end[idx] - f.start[idx]).astype(np.float32)
         # solve s * ray = a + w * e for s (distance along the ray) and w in [0, 1]
         denom = ray[:, None, 0] * e[None, :, 1] - ray[:, None, 1] * e[None, :, 0]
-        safe = np.where(np.abs(denom) > 1e-9, denom, np.inf)
-        s = (a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]) / safe
-        w = (a[None, :, 0] * ray[:, None, 1] - a[None, :, 1] * ray[:, None, 0]) / safe
-        s = np.where((s > 0.1) & (w >= 0) & (w <= 1), s, np.inf)
+        denom[np.abs(denom) < 1e-9] = np.inf
+        s = (a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]) / denom
+        w = (a[None, :, 0] * ray[:, None, 1] - a[None, :, 1] * ray[:, None, 0]) / denom
+        s[(s <= 0.1) | (w < 0) | (w > 1)] = np.inf
         best = np.argmin(s, axis=1)
-        s_best = s[np.arange(len(bins)), best]
-        w_best = w[np.arange(len(bins)), best]
-        k = np.clip(np.round((azimuth - lo) / max(hi - lo, 1e-12) * (_AZIMUTH_BINS - 1)),
-                    0, _AZIMUTH_BINS - 1).astype(np.int32)
-        horizontal = np.hypot(d[:, 0], d[:, 1])
-        t = (s_best[k] / np.maximum(horizontal, 1e-9)).astype(np.float32)
-        seg = idx[best[k]]
-        z = o[2] + t * d[:, 2]
-        t = np.where((z >= 0) & (z <= f.height_m[seg]), t, np.inf).astype(np.float32)
-        u = f.u0_m[seg] + w_best[k] * self._seg_len[seg]
-        return t, u.astype(np.float32), z.astype(np.float32), seg
+        rows = np.arange(len(bins))
+        seg = idx[best]
+        u = (f.u0_m[seg] + w[rows, best] * self._seg_len[seg]).astype(np.float32)
+        return s[rows, best], u, f.height_m[seg].astype(np.float32), seg
 
     def _visible_segments(self, o, lo, hi):
         """Facade segments near enough whose azimuth span meets the field of view."""
@@ -256,13 +269,16 @@ class Renderer:
         rays = d[ground]
         azimuth = np.arctan2(rays[:, 1], rays[:, 0])
         elevation = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1]))
+        streaks = np.zeros(len(rays), np.float32)
         for lamp in self._near_lamps(o):
             mirror = np.array([lamp[0], lamp[1], -lamp[2]]) - o
-            d_az = np.angle(np.exp(1j * (azimuth - np.arctan2(mirror[1], mirror[0]))))
-            d_el = elevation - np.arctan2(mirror[2], np.hypot(mirror[0], mirror[1]))
+            d_az = np.mod(azimuth - np.float32(np.arctan2(mirror[1], mirror[0])) + np.pi,
+                          2 * np.pi) - np.pi
+            near = np.abs(d_az) < 0.03  # the streak is narrow: only its pixels need the rest
+            d_el = elevation[near] - np.float32(np.arctan2(mirror[2], np.hypot(*mirror[:2])))
             # rough water: narrow across, long along the line of sight (the familiar streak)
-            glint[ground] += (2.0 * np.exp(-(d_az / 0.006) ** 2 - (d_el / 0.06) ** 2)).astype(
-                np.float32)
+            streaks[near] += 2.0 * np.exp(-(d_az[near] / 0.006) ** 2 - (d_el / 0.06) ** 2)
+        glint[ground] = streaks
         return glint
 
     def _lamp_glow(self, image, T_world_cam):
@@ -301,10 +317,12 @@ class Renderer:
         blur = L.blur_m * speed_m_s
         if blur > 0.02:  # forward motion: a zoom blur, blending slightly rescaled copies
             signal = _zoom_blur(signal, scale=min(0.04, blur / 10.0))
-        noisy = signal + self.rng.normal(0.0, 1.0, signal.shape).astype(np.float32) * np.sqrt(
-            L.read_noise ** 2 + L.shot_noise * np.maximum(signal, 0.0))
-        out = 255.0 * np.power(np.clip(noisy / 255.0, 0.0, 1.0), 1 / 2.2)
-        return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+        noise = self.rng.standard_normal(signal.shape, dtype=np.float32)
+        noisy = signal + noise * np.sqrt(L.read_noise ** 2
+                                         + L.shot_noise * np.maximum(signal, 0.0))
+        # gamma through a 1/16-count table: the same 8-bit result as the power law, cheaper
+        index = np.clip(noisy * _GAMMA_STEPS, 0, len(_GAMMA_TABLE) - 1).astype(np.int32)
+        return _GAMMA_TABLE[index]
 
 
 def _remap_points(texture, col, row, border):
