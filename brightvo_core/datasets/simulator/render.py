@@ -133,7 +133,6 @@ class Renderer:
 
     def _facade_hits(self, o, d):
         """Nearest facade along each ray: (t, u along facade, height on it, segment index)."""
-        f = self.world.facades
         n = len(d)
         azimuth = np.arctan2(d[:, 1], d[:, 0])
         lo, hi = float(azimuth.min()), float(azimuth.max())
