@@ -26,7 +26,7 @@ import logging
 import time
 
 from brightvo_core.backend.gnss import GnssAligner
-from brightvo_core.backend.initialisation import initial_state, is_still
+from brightvo_core.backend.initialisation import initial_state, InitialState, is_still
 from brightvo_core.backend.smoother import SlidingWindowSmoother
 from brightvo_core.errors import EstimatorError
 from brightvo_core.imu.buffer import ImuBuffer
@@ -174,8 +174,6 @@ class VioPipeline:
                 and waited >= self.config.backend.init_window_s * 1e9)
 
     def _vo_only_start(self, vo_velocity):
-        from brightvo_core.backend.initialisation import InitialState
-
         b = self.config.backend
         return InitialState(np.eye(3), np.zeros(3) if vo_velocity is None else vo_velocity,
                             np.zeros(3), np.zeros(3), False, b.prior_yaw_sigma_rad,
