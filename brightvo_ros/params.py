@@ -37,6 +37,8 @@ class NodeOptions:
     tf_timeout_s: float = 2.0
     diagnostics_period_s: float = 1.0
     camera_info_timeout_s: float = 5.0
+    # fx, fy, cx, cy, width, height; all zero: take them from camera_info
+    camera_intrinsics: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 NODE_DESCRIPTIONS = {
@@ -50,6 +52,8 @@ NODE_DESCRIPTIONS = {
     'tf_timeout_s': 'how long to wait for those transforms before using the parameters',
     'diagnostics_period_s': 'period of the /diagnostics message',
     'camera_info_timeout_s': 'warn when no camera_info arrived for this long',
+    'camera_intrinsics': '[fx, fy, cx, cy, width, height] of the rectified image, for cameras '
+                         'without camera_info; all zero: use camera_info',
 }
 
 
@@ -63,7 +67,7 @@ def declare_parameters(node):
         node.declare_parameter(name, _ros_value(value), ParameterDescriptor(
             description=f'brightvo_core.config {name} (default {value!r})', read_only=True))
     for name, description in NODE_DESCRIPTIONS.items():
-        node.declare_parameter(name, getattr(NodeOptions(), name),
+        node.declare_parameter(name, _ros_value(getattr(NodeOptions(), name)),
                                ParameterDescriptor(description=description, read_only=True))
 
 
@@ -79,7 +83,8 @@ def read_parameters(node):
     values = {name: _plain(node.get_parameter(name).value)
               for name in flatten_config(BrightVOConfig())}
     config = config_from_dict(values)
-    options = NodeOptions(**{name: node.get_parameter(name).value for name in NODE_DESCRIPTIONS})
+    options = NodeOptions(**{name: _node_value(node.get_parameter(name).value)
+                             for name in NODE_DESCRIPTIONS})
     if options.image_transport not in ('raw', 'compressed'):
         raise ConfigError(f'image_transport: {options.image_transport!r} not in (raw, '
                           'compressed)')
@@ -87,4 +92,20 @@ def read_parameters(node):
         raise ConfigError(f'frontend: {options.frontend!r} is not available (geometric)')
     if options.path_max_length < 1 or options.tf_timeout_s < 0:
         raise ConfigError('path_max_length must be >= 1 and tf_timeout_s >= 0')
+    if len(options.camera_intrinsics) != 6:
+        raise ConfigError('camera_intrinsics: expected [fx, fy, cx, cy, width, height]')
     return config, options
+
+
+def intrinsics_parameter(options, frame_id='camera'):
+    """Return the intrinsics from the camera_intrinsics parameter, or None when unset."""
+    from brightvo_core.types import CameraIntrinsics
+
+    fx, fy, cx, cy, width, height = options.camera_intrinsics
+    if fx <= 0:
+        return None
+    return CameraIntrinsics(int(width), int(height), fx, fy, cx, cy, frame_id=frame_id)
+
+
+def _node_value(value):
+    return tuple(value) if hasattr(value, '__len__') and not isinstance(value, str) else value

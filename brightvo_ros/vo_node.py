@@ -33,7 +33,7 @@ from brightvo_core.geometry import make_transform, quat_xyzw_from_rotation, rota
 from brightvo_core.intake import SensorIntake
 from brightvo_core.online import OnlineEstimator
 from brightvo_ros import conversions
-from brightvo_ros.params import declare_parameters, read_parameters
+from brightvo_ros.params import declare_parameters, intrinsics_parameter, read_parameters
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
 import rclpy
@@ -73,6 +73,9 @@ class VoNode(Node):
         self._last_stamp_ns = None
         self.intake = SensorIntake(lambda: self.get_clock().now().nanoseconds, self._warn,
                                    self.options.camera_info_timeout_s)
+        self.intake.intrinsics = intrinsics_parameter(self.options)
+        if self.intake.intrinsics is not None:
+            self.get_logger().info('intrinsics: from the camera_intrinsics parameter')
         self._make_io()
         self.get_logger().info('vo_node ready: waiting for camera_info, image and imu')
 
