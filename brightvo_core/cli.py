@@ -258,6 +258,10 @@ def cmd_convert(args):
             raise BrightVOError('--raw (KITTI raw OXTS as IMU and GNSS) is not supported yet; '
                                 'convert the odometry sequence without it')
         sequence = KittiSequence(args.odometry, args.sequence, args.camera)
+    elif args.dataset == 'euroc':
+        from brightvo_core.datasets.euroc import EurocSequence
+
+        sequence = EurocSequence(args.mav0)
     else:
         sequence = KittiSequence(args.root, args.sequence, 0)
     with tqdm(total=len(sequence), unit='frame', desc=f'convert {args.dataset}') as bar:
@@ -270,8 +274,8 @@ def cmd_convert(args):
 
 def add_convert(sub):
     p = sub.add_parser('convert', help='convert a dataset sequence to a ROS 2 bag',
-                       description='KITTI odometry or KiC4R (KITTI layout + imu.txt) to a '
-                                   'ROS 2 bag (.mcap, .db3 or a rosbag2 folder).')
+                       description='KITTI odometry, KiC4R (KITTI layout + imu.txt) or EuRoC '
+                                   '(ASL mav0) to a ROS 2 bag (.mcap, .db3 or a folder).')
     kinds = p.add_subparsers(dest='dataset', required=True, metavar='DATASET')
     kitti = kinds.add_parser('kitti', help='KITTI odometry layout')
     kitti.add_argument('--odometry', required=True, help='root holding sequences/ and poses/')
@@ -283,7 +287,9 @@ def add_convert(sub):
                                            'output')
     kic4r.add_argument('root', help='root holding sequences/ and poses/')
     kic4r.add_argument('--sequence', default='00')
-    for q in (kitti, kic4r):
+    euroc = kinds.add_parser('euroc', help='EuRoC MAV / ASL layout (cam0 + imu0)')
+    euroc.add_argument('mav0', help='the mav0 folder of a sequence')
+    for q in (kitti, kic4r, euroc):
         q.add_argument('--out', required=True, help='OUT.mcap, OUT.db3 or a folder')
         q.add_argument('--compress', action='store_true', help='PNG CompressedImage')
         q.add_argument('--overwrite', action='store_true', help='replace an existing output')

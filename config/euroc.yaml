@@ -1,6 +1,7 @@
-# Defaults for EuRoC MAV bags (cam0 + imu0 topics as the dataset's own ROS bags name them).
-# The extrinsics must come from /tf_static or from the sequence's sensor.yaml (cam0 T_BS):
-# set extrinsics.body_cam_* from it; body = the dataset's IMU frame.
+# Defaults for EuRoC MAV data under the dataset's own topic names (/cam0/image_raw, /imu0: its
+# bags converted to ROS 2). Bags from `brightvo convert euroc` use the default topics and carry
+# /tf_static; here the extrinsics must be set from the sequence's cam0 sensor.yaml (T_BS;
+# body = the IMU frame).
 vo_node:
   ros__parameters:
     topics:

@@ -167,3 +167,88 @@ def test_converted_kitti_runs_camera_only(kitti_head, tmp_path, capsys):
     metrics = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
     assert metrics['fused']['n_poses'] >= 35  # stereo VO chaining after the 1 s IMU wait
     assert metrics['fused']['ate_rmse_m'] < 5.0  # 5 s of highway at ~20 m/s
+
+
+SENSOR_YAML = """%YAML:1.0
+sensor_type: camera
+T_BS:
+  cols: 4
+  rows: 4
+  data: [0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975,
+         0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768,
+         -0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949,
+         0.0, 0.0, 0.0, 1.0]
+rate_hz: 20
+resolution: [32, 24]
+camera_model: pinhole
+intrinsics: [458.654, 457.296, 367.215, 248.375]
+distortion_model: radtan
+distortion_coefficients: [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]
+"""
+
+
+def make_euroc(root, n=5, imu_rows=None, sensor=SENSOR_YAML, missing=()):
+    cam = root / 'mav0' / 'cam0'
+    (cam / 'data').mkdir(parents=True)
+    (cam / 'sensor.yaml').write_text(sensor)
+    t0 = 1403636579763555584
+    rows = ['#timestamp [ns],filename']
+    for i in range(n):
+        t = t0 + i * 50_000_000
+        rows.append(f'{t},{t}.png')
+        if i not in missing:
+            cv2.imwrite(str(cam / 'data' / f'{t}.png'), np.full((24, 32), 20 * i, np.uint8))
+    (cam / 'data.csv').write_text('\n'.join(rows) + '\n')
+    imu = root / 'mav0' / 'imu0'
+    imu.mkdir()
+    if imu_rows is None:
+        imu_rows = [f'{t0 + i * 5_000_000},0.01,0.02,0.03,9.8,0.1,0.2' for i in range(n * 10)]
+    (imu / 'data.csv').write_text('#timestamp,w_x,w_y,w_z,a_x,a_y,a_z\n'
+                                  + '\n'.join(imu_rows) + '\n')
+    gt = root / 'mav0' / 'state_groundtruth_estimate0'
+    gt.mkdir()
+    (gt / 'data.csv').write_text('#timestamp,p,q,v,bw,ba\n' + ''.join(
+        f'{t0 + i * 5_000_000},{0.01 * i},0,0,1,0,0,0,0,0,0,0,0,0,0,0,0\n'
+        for i in range(n * 10)))
+    return root / 'mav0'
+
+
+def test_euroc_layout_converts_with_imu_intrinsics_and_extrinsics(tmp_path):
+    mav0 = make_euroc(tmp_path / 'euroc')
+    out = tmp_path / 'euroc.mcap'
+    assert main(['convert', 'euroc', str(mav0), '--out', str(out)]) == 0
+    values = read_back(out)
+    assert len(values['/camera/image_raw']) == 5 and len(values['/imu/data']) == 50
+    info = values['/camera/camera_info'][0]
+    assert (info.fx, info.cx, info.width, info.distortion_model) == (458.654, 367.215, 32,
+                                                                     'radtan')
+    assert values['/camera/image_raw'][0].t_ns == 1403636579763555584
+    statics = {t.child_frame: t.T_parent_child for t in values['/tf_static'][0]}
+    assert statics['cam0'][0, 1] == pytest.approx(-0.999880929698)
+    np.testing.assert_allclose(statics['imu'], np.eye(4))
+    gt = values['/ground_truth/odom']
+    assert len(gt) == 5 and gt[2].T_world_body[0, 3] == pytest.approx(0.2)  # 100 ms in
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({'imu_rows': ['1403636579763555584,0,0,0,0,0,9.8', '1403636579763555584,0,0,0,0,0,9.8']},
+     r'imu0/data\.csv:3: timestamp .* does not increase'),
+    ({'imu_rows': ['1403636579763555584,0,0,0,0,9.8']}, r'imu0/data\.csv:2: expected 7'),
+    ({'imu_rows': ['1403636579763555584,0,nan,0,0,0,9.8']}, r'imu0/data\.csv:2: NaN'),
+    ({'sensor': '%YAML:1.0\nresolution: [32, 24]\n'}, r'sensor\.yaml: missing or malformed'),
+])
+def test_bad_euroc_inputs_name_file_and_line(tmp_path, kwargs, message):
+    from brightvo_core.datasets.euroc import EurocSequence
+
+    mav0 = make_euroc(tmp_path / 'euroc', **kwargs)
+    with pytest.raises(DatasetError, match=message):
+        convert_sequence(EurocSequence(mav0), tmp_path / 'out.mcap')
+    assert not (tmp_path / 'out.mcap').exists()
+
+
+def test_missing_euroc_image_is_named(tmp_path):
+    from brightvo_core.datasets.euroc import EurocSequence
+
+    mav0 = make_euroc(tmp_path / 'euroc', missing=(3,))
+    with pytest.raises(DatasetError, match=r'\.png: missing or not a readable image'):
+        convert_sequence(EurocSequence(mav0), tmp_path / 'out.mcap')
