@@ -198,6 +198,7 @@ class BackendConfig:
     # a still frame pair's VO translation is zero within the VO's own noise (chi-square) and,
     # whatever that noise, below this bound (10 cm/s at 10 Hz)
     still_vo_translation_m: float = 0.01
+    still_vo_max_sigma_m: float = 0.05
     # covers creeping below the translation bound, so a false "still" is not overconfident;
     # after still_settle_s of uninterrupted stillness the vehicle is parked: tighten
     zero_velocity_sigma_m_s: float = 0.02

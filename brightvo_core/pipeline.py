@@ -227,7 +227,10 @@ class VioPipeline:
         t = relative.T_cprev_ccur[:3, 3]
         cov_t = relative.covariance_rot_trans[3:, 3:]
         mean_accel = np.mean([s.accel_m_s2 for s in segment.samples], axis=0)
-        still = (np.linalg.norm(t) <= self.config.backend.still_vo_translation_m
+        b = self.config.backend
+        still = (np.linalg.norm(t) <= b.still_vo_translation_m
+                 # a front end that did not observe the translation cannot vouch for rest
+                 and np.sqrt(np.trace(cov_t) / 3) <= b.still_vo_max_sigma_m
                  and t @ np.linalg.solve(cov_t, t) <= _STILL_CHI2_3DOF
                  and is_still(segment.samples, self.config.backend)
                  and not self._pulling_away(mean_accel))

@@ -41,6 +41,8 @@ import numpy as np
 
 LOG = logging.getLogger(__name__)
 _UNKNOWN_VARIANCE = 1e6
+_MIN_DIRECTION_LENGTH_M = 0.5
+_DIRECTION_FLOOR_M = 0.01
 _RECOVERY_INFLATION = 10.0
 
 
@@ -142,8 +144,11 @@ class SlidingWindowSmoother:
         T_body[:3, 3] = s * u + lever
         direction_var = float(np.mean(np.diag(relative_pose.covariance_rot_trans)[3:]))
         along = np.outer(u, u)
-        cov_t = (s ** 2 * direction_var * (np.eye(3) - along)
-                 + (10.0 + s) ** 2 * along)  # the length: free, the IMU decides
+        # across the direction the error is length x angle; the length is only predicted, so
+        # never let a small prediction make that constraint tight
+        across_var = (max(s, _MIN_DIRECTION_LENGTH_M) ** 2 * direction_var
+                      + _DIRECTION_FLOOR_M ** 2)
+        cov_t = across_var * (np.eye(3) - along) + (10.0 + s) ** 2 * along  # length: free
         cov = np.zeros((6, 6))
         cov[:3, :3] = cov_body[:3, :3]
         cov[3:, 3:] = R_body.T @ cov_t @ R_body  # into the tangent at T_body

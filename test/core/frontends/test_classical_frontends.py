@@ -77,15 +77,19 @@ def test_stereo_gives_metric_motion(drive, condition):
     assert np.all(np.linalg.eigvalsh(cov) > 0)
 
 
-def test_monocular_gives_the_direction_only(drive):
-    t0 = moving_time(drive)
+@pytest.mark.parametrize('offset_s', [0.0, 3.0, 7.0])
+def test_monocular_gives_rotation_and_direction_by_day(drive, offset_s):
+    # the classical front end issue's bar: rotation error < 0.1 deg, direction < 2 deg
+    t0 = moving_time(drive) + offset_s
     (f0, T0), (f1, T1) = frames_at(drive, [t0, t0 + 0.1])
     result = GeometricFrontend(INTRINSICS).estimate(f0, f1)
     truth = true_camera_motion(T0, T1)
     assert result is not None and not result.metric
     assert np.linalg.norm(result.T_cprev_ccur[:3, 3]) == pytest.approx(1.0)
     direction = truth[:3, 3] / np.linalg.norm(truth[:3, 3])
-    assert np.degrees(np.arccos(result.T_cprev_ccur[:3, 3] @ direction)) < 8.0
+    assert np.degrees(np.arccos(np.clip(result.T_cprev_ccur[:3, 3] @ direction, -1, 1))) < 2.0
+    angle = rotation_angle_rad(result.T_cprev_ccur[:3, :3].T @ truth[:3, :3])
+    assert np.degrees(angle) < 0.1
 
 
 def test_standing_still_reports_no_translation_instead_of_a_wild_pose(drive):
@@ -94,7 +98,7 @@ def test_standing_still_reports_no_translation_instead_of_a_wild_pose(drive):
     assert result is not None and result.metric
     np.testing.assert_allclose(result.T_cprev_ccur[:3, 3], 0.0)
     assert rotation_angle_rad(result.T_cprev_ccur[:3, :3]) < np.radians(0.1)
-    assert np.sqrt(result.covariance_rot_trans[3, 3]) > 1.0  # translation not observed
+    assert np.sqrt(result.covariance_rot_trans[3, 3]) < 0.05  # the flow bounds the motion
 
 
 def test_darkness_inflates_the_covariance(drive):
