@@ -34,7 +34,8 @@ ALIGNMENTS = ('se3', 'sim3', 'none')
 # may set them, and everything outside the node passes over them.
 NODE_ONLY_PARAMETERS = ('image_transport', 'publish_tf', 'frontend', 'path_max_length',
                         'extrinsics_from_tf', 'tf_timeout_s', 'diagnostics_period_s',
-                        'camera_info_timeout_s', 'camera_intrinsics', 'use_sim_time')
+                        'camera_info_timeout_s', 'camera_intrinsics', 'stereo',
+                        'use_sim_time')
 RPE_UNITS = ('frames', 'm')
 BACKEND_MODES = ('fused', 'vo', 'imu')
 

@@ -34,6 +34,7 @@ from brightvo_core.errors import BrightVOError, EvaluationError
 from brightvo_core.evaluation.report import evaluate
 from brightvo_core.evaluation.trajectory import Trajectory, write_kitti, write_tum
 from brightvo_core.fileio import write_text_atomic
+from brightvo_core.frontends.stereo import StereoPairing
 from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.pipeline import VioPipeline
 from brightvo_core.types import CameraIntrinsics, GnssFix, ImageFrame, ImuSample, OdometrySample
@@ -191,34 +192,6 @@ def run_pass(path, config, frontend, progress=None):
 
 def _image_topic(base, available):
     return next((t for t in (base, base + '/compressed') if t in available), None)
-
-
-class StereoPairing:
-    """
-    Joins left and right images of the same stamp into one frame, in time order.
-
-    A left image goes on when its right partner arrives, or alone when a newer left image
-    shows the partner is not coming; without stereo, left images go on at once.
-    """
-
-    def __init__(self, stereo):
-        self.stereo = stereo
-        self._left = {}
-        self._right = {}
-
-    def add(self, frame, is_right):
-        if not self.stereo:
-            return [frame]
-        (self._right if is_right else self._left)[frame.t_ns] = frame
-        ready = []
-        for t in sorted(self._left):
-            if t in self._right:
-                ready.append(self._left.pop(t).with_right(self._right.pop(t).image))
-            elif not is_right and t < frame.t_ns:
-                ready.append(self._left.pop(t))  # its partner never came
-        for t in [t for t in self._right if t < frame.t_ns - 1_000_000_000]:
-            del self._right[t]  # an orphan right image
-        return ready
 
 
 def trajectory_of(states, odom=False):

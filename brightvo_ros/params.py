@@ -39,6 +39,7 @@ class NodeOptions:
     camera_info_timeout_s: float = 5.0
     # fx, fy, cx, cy, width, height; all zero: take them from camera_info
     camera_intrinsics: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    stereo: bool = True
 
 
 NODE_DESCRIPTIONS = {
@@ -54,6 +55,8 @@ NODE_DESCRIPTIONS = {
     'camera_info_timeout_s': 'warn when no camera_info arrived for this long',
     'camera_intrinsics': '[fx, fy, cx, cy, width, height] of the rectified image, for cameras '
                          'without camera_info; all zero: use camera_info',
+    'stereo': 'pair "image" with "right/image" (rectified; baseline from right/camera_info) for '
+              'metric motion; false, or no right camera_info at the first image: monocular',
 }
 
 

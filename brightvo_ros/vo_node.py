@@ -55,6 +55,7 @@ from tf2_ros import Buffer, TransformBroadcaster, TransformListener
 # 400 Hz for 5 s: deep enough that no IMU sample is lost while the executor is busy
 IMU_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                      reliability=ReliabilityPolicy.BEST_EFFORT)
+_STEREO_WAIT_NS = 1_000_000_000
 
 
 class VoNode(Node):
@@ -76,20 +77,32 @@ class VoNode(Node):
         self.intake.intrinsics = intrinsics_parameter(self.options)
         if self.intake.intrinsics is not None:
             self.get_logger().info('intrinsics: from the camera_intrinsics parameter')
+        self.right_intake = SensorIntake(lambda: self.get_clock().now().nanoseconds, self._warn,
+                                         self.options.camera_info_timeout_s)
+        self.pairing = None
         self._make_io()
         self.get_logger().info('vo_node ready: waiting for camera_info, image and imu')
 
     # --- wiring ---------------------------------------------------------------------------
     def _make_io(self):
         overrides = QoSOverridingOptions.with_default_policies()
-        if self.options.image_transport == 'compressed':
-            self.create_subscription(CompressedImage, 'image/compressed', self._on_compressed,
+        compressed = self.options.image_transport == 'compressed'
+        for prefix, intake in (('', self.intake), ('right/', self.right_intake)):
+            if prefix and not self.options.stereo:
+                continue
+            right = bool(prefix)
+            if compressed:
+                self.create_subscription(
+                    CompressedImage, prefix + 'image/compressed',
+                    lambda msg, i=intake, r=right: self._take_image(i.image(msg, True), r),
+                    qos_profile_sensor_data, qos_overriding_options=overrides)
+            else:
+                self.create_subscription(
+                    Image, prefix + 'image',
+                    lambda msg, i=intake, r=right: self._take_image(i.image(msg), r),
+                    qos_profile_sensor_data, qos_overriding_options=overrides)
+            self.create_subscription(CameraInfo, prefix + 'camera_info', intake.camera_info,
                                      qos_profile_sensor_data, qos_overriding_options=overrides)
-        else:
-            self.create_subscription(Image, 'image', self._on_image, qos_profile_sensor_data,
-                                     qos_overriding_options=overrides)
-        self.create_subscription(CameraInfo, 'camera_info', self._on_camera_info,
-                                 qos_profile_sensor_data, qos_overriding_options=overrides)
         self.create_subscription(Imu, 'imu', self._on_imu, IMU_QOS,
                                  qos_overriding_options=overrides)
         self.create_subscription(NavSatFix, 'gnss', self._on_gnss, qos_profile_sensor_data,
@@ -106,15 +119,28 @@ class VoNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(self.options.diagnostics_period_s, self._publish_diagnostics)
 
+    def _waiting_for_right(self, frame):
+        """With stereo on, give the right camera_info a second to show up before going mono."""
+        if not self.options.stereo or self.right_intake.intrinsics is not None:
+            return False
+        self._first_left_ns = getattr(self, '_first_left_ns', None) or frame.t_ns
+        return frame.t_ns - self._first_left_ns < _STEREO_WAIT_NS
+
     def _start_estimator(self, camera_frame, imu_frame):
         """Build the front end and the estimator once intrinsics and extrinsics are known."""
         from brightvo_core.frontends.geometric import GeometricFrontend
+        from brightvo_core.frontends.stereo import StereoFrontend, StereoPairing
 
         config = self._extrinsics(camera_frame, imu_frame)
-        self.estimator = OnlineEstimator(config, GeometricFrontend(self.intrinsics),
-                                         self._on_state)
+        right = self.right_intake.intrinsics
+        stereo = self.options.stereo and right is not None and right.baseline_m > 0
+        frontend = (StereoFrontend(self.intrinsics, right.baseline_m) if stereo
+                    else GeometricFrontend(self.intrinsics))
+        self.pairing = StereoPairing(stereo)
+        self.estimator = OnlineEstimator(config, frontend, self._on_state)
         self.estimator.start()
-        self.get_logger().info(f'estimator started ({self.options.frontend} front end + IMU)')
+        self.get_logger().info(f'estimator started ({frontend.name} front end + IMU'
+                               f'{f", baseline {right.baseline_m:.3f} m" if stereo else ""})')
 
     def _extrinsics(self, camera_frame, imu_frame):
         config = self.config
@@ -146,26 +172,21 @@ class VoNode(Node):
     def _warn(self, text):
         self.get_logger().warning(text, throttle_duration_sec=5.0)
 
-    def _on_camera_info(self, msg):
-        self.intake.camera_info(msg)
-
-    def _on_image(self, msg):
-        self._take_image(self.intake.image(msg))
-
-    def _on_compressed(self, msg):
-        self._take_image(self.intake.image(msg, compressed=True))
-
-    def _take_image(self, frame):
+    def _take_image(self, frame, right=False):
         if frame is None:
             return
-        if self._last_stamp_ns is not None and frame.t_ns < self._last_stamp_ns:
-            self.get_logger().warning('image stamps went backwards (bag loop?): the '
-                                      'estimator resets')
-        self._last_stamp_ns = frame.t_ns
         if self.estimator is None:
+            if right or self._waiting_for_right(frame):
+                return  # the left camera decides when (and how) the estimator starts
             self.intrinsics = self.intake.intrinsics
             self._start_estimator(frame.frame_id, self._imu_frame)
-        self.estimator.add_image(frame)
+        if not right:
+            if self._last_stamp_ns is not None and frame.t_ns < self._last_stamp_ns:
+                self.get_logger().warning('image stamps went backwards (bag loop?): the '
+                                          'estimator resets')
+            self._last_stamp_ns = frame.t_ns
+        for ready in self.pairing.add(frame, right):
+            self.estimator.add_image(ready)
 
     _imu_frame = ''
 
@@ -211,6 +232,7 @@ class VoNode(Node):
         status = DiagnosticStatus(name='brightvo: vo_node', hardware_id='brightvo')
         values = dict(self.estimator.diagnostics()) if self.estimator else {}
         values.update({f'skipped: {k}': v for k, v in self.intake.skipped.items()})
+        values.update({f'skipped (right): {k}': v for k, v in self.right_intake.skipped.items()})
         status.level = DiagnosticStatus.OK if self.estimator else DiagnosticStatus.WARN
         status.message = 'running' if self.estimator else 'waiting for camera_info and image'
         status.values = [KeyValue(key=str(k), value=str(v)) for k, v in sorted(values.items())]

@@ -38,6 +38,8 @@ def generate_launch_description():
         'image': ('/camera/image_raw', 'image topic (its /compressed twin with '
                                        'image_transport compressed)'),
         'camera_info': ('/camera/camera_info', 'camera_info topic'),
+        'right_image': ('/camera/right/image_raw', 'right image of a stereo pair (stereo: true)'),
+        'right_camera_info': ('/camera/right/camera_info', 'its camera_info'),
         'imu': ('/imu/data', 'IMU topic'),
         'odom': ('/brightvo/odom', 'published odometry'),
         'path': ('/brightvo/path', 'published path'),
@@ -52,6 +54,9 @@ def generate_launch_description():
             ('image', LaunchConfiguration('image')),
             ('image/compressed', [LaunchConfiguration('image'), '/compressed']),
             ('camera_info', LaunchConfiguration('camera_info')),
+            ('right/image', LaunchConfiguration('right_image')),
+            ('right/image/compressed', [LaunchConfiguration('right_image'), '/compressed']),
+            ('right/camera_info', LaunchConfiguration('right_camera_info')),
             ('imu', LaunchConfiguration('imu')),
             ('odom', LaunchConfiguration('odom')),
             ('path', LaunchConfiguration('path')),

@@ -108,3 +108,31 @@ class StereoFrontend(GeometricFrontend):
                            self.translation_fraction * step) * self._inflation(n, darkness)
         return RelativePose(previous.t_ns, current.t_ns, T,
                             self._covariance(n, darkness, sigma_t), metric=True)
+
+
+class StereoPairing:
+    """
+    Joins left and right images of the same stamp into one frame, in time order.
+
+    A left image goes on when its right partner arrives, or alone when a newer left image
+    shows the partner is not coming; without stereo, left images go on at once.
+    """
+
+    def __init__(self, stereo):
+        self.stereo = stereo
+        self._left = {}
+        self._right = {}
+
+    def add(self, frame, is_right):
+        if not self.stereo:
+            return [frame]
+        (self._right if is_right else self._left)[frame.t_ns] = frame
+        ready = []
+        for t in sorted(self._left):
+            if t in self._right:
+                ready.append(self._left.pop(t).with_right(self._right.pop(t).image))
+            elif not is_right and t < frame.t_ns:
+                ready.append(self._left.pop(t))  # its partner never came
+        for t in [t for t in self._right if t < frame.t_ns - 1_000_000_000]:
+            del self._right[t]  # an orphan right image
+        return ready

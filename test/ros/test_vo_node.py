@@ -15,8 +15,9 @@
 """
 vo_node under real ROS 2 (Jazzy): skipped, with the reason, where rclpy is not importable.
 
-Starts the node in-process, publishes the sample day bag's camera_info, compressed images and
-IMU (raw CDR from the bag, deserialised into rclpy messages) at 4x their rate, and checks the
+Starts the node in-process, publishes the sample day bag's stereo camera_info, compressed
+images and IMU (raw CDR from the bag, deserialised into rclpy messages) at 4x their rate (the
+node goes stereo), and checks the
 odometry: it arrives at the image rate with the right frames, finite non-zero covariance,
 stamps equal to the image stamps and increasing, TF equal to it; then ~/reset answers.
 """
@@ -33,7 +34,8 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy (ROS 2 Jazzy) is not installe
 
 BAG = Path(__file__).resolve().parents[2] / 'bags' / 'sim_day.mcap'
 TOPICS = {'/camera/camera_info': 'camera_info', '/camera/image_raw/compressed':
-          'image/compressed', '/imu/data': 'imu'}
+          'image/compressed', '/camera/right/camera_info': 'right/camera_info',
+          '/camera/right/image_raw/compressed': 'right/image/compressed', '/imu/data': 'imu'}
 
 
 @pytest.fixture
@@ -70,12 +72,11 @@ def test_node_publishes_odometry_tf_and_serves_reset(ros):
         Parameter('extrinsics_from_tf', value=False),
         Parameter('extrinsics.body_cam_xyz_m', value=[1.0, 0.0, 1.65])])
     driver = rclpy.create_node('fake_driver')
-    publishers = {topic: driver.create_publisher(get_message(msgtype), name, 100)
-                  for topic, msgtype in (('/camera/camera_info', 'sensor_msgs/msg/CameraInfo'),
-                                         ('/camera/image_raw/compressed',
-                                          'sensor_msgs/msg/CompressedImage'),
-                                         ('/imu/data', 'sensor_msgs/msg/Imu'))
-                  for name in [TOPICS[topic]]}
+    types = {'camera_info': 'sensor_msgs/msg/CameraInfo', 'compressed':
+             'sensor_msgs/msg/CompressedImage', 'imu': 'sensor_msgs/msg/Imu'}
+    publishers = {topic: driver.create_publisher(
+        get_message(next(t for key, t in types.items() if key in topic)), name, 100)
+        for topic, name in TOPICS.items()}
     odometry, image_stamps = [], []
     driver.create_subscription(get_message('nav_msgs/msg/Odometry'), 'odom',
                                odometry.append, 100)
