@@ -29,6 +29,7 @@ is converted (the stereo front end needs rectified pairs). Errors name file and 
 from pathlib import Path
 
 from brightvo_core.errors import DatasetError
+from brightvo_core.evaluation.trajectory import parse_floats
 from brightvo_core.geometry import make_transform, rotation_from_quat_xyzw
 from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample
 import cv2
@@ -58,16 +59,6 @@ def _csv_rows(path, width):
             raise DatasetError(f'{path}:{number}: timestamp {t_ns} does not increase')
         previous = t_ns
         yield number, t_ns, fields[1:]
-
-
-def _numbers(fields, path, number):
-    try:
-        values = np.array([float(v) for v in fields])
-    except ValueError as err:
-        raise DatasetError(f'{path}:{number}: not a number ({err})') from err
-    if not np.all(np.isfinite(values)):
-        raise DatasetError(f'{path}:{number}: NaN or inf value')
-    return values
 
 
 def read_sensor_yaml(path):
@@ -130,14 +121,14 @@ class EurocSequence:
             return []
         return [ImuSample(t, v[:3], v[3:], 'imu0')
                 for number, t, fields in _csv_rows(path, 7)
-                for v in [_numbers(fields, path, number)]]
+                for v in [parse_floats(fields, path, number)]]
 
     def ground_truth(self):
         """Body poses per camera frame, taken from the nearest ground-truth sample."""
         path = self.root / 'state_groundtruth_estimate0' / 'data.csv'
         if not path.exists():
             return None
-        rows = [(t, _numbers(fields, path, number))
+        rows = [(t, parse_floats(fields, path, number))
                 for number, t, fields in _csv_rows(path, 17)]
         stamps = np.array([t for t, _ in rows])
         poses = []

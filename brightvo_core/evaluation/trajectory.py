@@ -108,7 +108,8 @@ def data_lines(path):
             yield number, stripped.replace(',', ' ').split()
 
 
-def _floats(fields, path, number):
+def parse_floats(fields, path, number):
+    """Parse one row's fields as finite floats; errors name the file and line."""
     try:
         values = np.array([float(f) for f in fields])
     except ValueError as err:
@@ -164,7 +165,7 @@ def read_kitti(path, times_path=None):
         if len(fields) != width:
             raise DatasetError(f'{path}:{number}: expected {width or 12} values, got '
                                f'{len(fields)}')
-        values = _floats(fields, path, number)
+        values = parse_floats(fields, path, number)
         if width == 13:
             stamps.append(seconds_to_ns(fields[0]))
             values = values[1:]
@@ -191,7 +192,7 @@ def read_tum(path):
         if len(fields) != 8:
             raise DatasetError(f'{path}:{number}: expected 8 values (t x y z qx qy qz qw), '
                                f'got {len(fields)}')
-        values = _floats(fields, path, number)
+        values = parse_floats(fields, path, number)
         if np.linalg.norm(values[4:]) < 1e-6:
             raise DatasetError(f'{path}:{number}: zero quaternion')
         T = np.eye(4)
