@@ -23,6 +23,8 @@ setup(
     version='0.1.0',
     packages=find_packages(include=['brightvo_core', 'brightvo_core.*',
                                     'brightvo_ros', 'brightvo_ros.*']),
+    # the demo checkpoint the network front end loads when none is configured
+    package_data={'brightvo_core.vonet': ['demo/*.safetensors', 'demo/*.md']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

@@ -202,7 +202,8 @@ def cmd_run(args):
         print(f'{args.bag}: no IMU samples on {config.topics.imu}: camera only (VO chaining)')
     if not args.no_compare and not fused.interrupted and has_imu:
         comparisons['imu'] = one_pass('imu', 'compare: IMU only')
-        metric = getattr(runner.make_frontend(args.frontend, args.bag, config), 'metric', True)
+        metric = getattr(runner.make_frontend(args.frontend, args.bag, config, args.checkpoint),
+                         'metric', True)
         comparisons['vo'] = (one_pass('vo', 'compare: VO only') if metric else
                              {'error': f'the {args.frontend} front end has no metric scale '
                                        'without IMU'})
@@ -241,7 +242,8 @@ def add_run(sub):
     p.add_argument('--config', help='parameter YAML (e.g. config/sim.yaml)')
     p.add_argument('--frontend', choices=FRONTENDS, default='geometric',
                    help='front end (default geometric)')
-    p.add_argument('--checkpoint', help='network checkpoint for --frontend brightvo')
+    p.add_argument('--checkpoint', help='network checkpoint for --frontend brightvo '
+                   '(default: network.checkpoint, else the shipped demo checkpoint)')
     p.add_argument('--out', help='output folder (default runs/<bag name>)')
     p.add_argument('--no-compare', action='store_true',
                    help='skip the VO-only and IMU-only comparison passes')
@@ -296,7 +298,86 @@ def add_convert(sub):
         q.set_defaults(func=cmd_convert)
 
 
-COMMANDS = (add_evaluate, add_info, add_simulate, add_run, add_convert)
+def cmd_bench(args):
+    from brightvo_core.vonet.bench import bench, format_table
+
+    result = bench(args.model, args.fusion, args.modes, runs=args.runs, threads=args.threads,
+                   height=args.height, width=args.width)
+    if args.json:
+        print(json.dumps(result, indent=2, default=_json_safe))
+    else:
+        print(format_table(result))
+    return 0
+
+
+def add_bench(sub):
+    from brightvo_core.vonet.config import FUSIONS, SIZES
+    from brightvo_core.vonet.predictor import MODES
+
+    p = sub.add_parser('bench', help='time network inference in every precision mode',
+                       description='Preprocessing and inference of one frame pair (batch 1, '
+                                   'random weights) per mode, against fp32 in the same run.')
+    p.add_argument('--model', choices=tuple(SIZES), default='base')
+    p.add_argument('--fusion', choices=FUSIONS, default='early')
+    p.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES))
+    p.add_argument('--runs', type=int, default=50, help='timed runs per mode (default 50)')
+    p.add_argument('--threads', type=int, default=2, help='torch threads (default 2)')
+    p.add_argument('--height', type=int, default=224)
+    p.add_argument('--width', type=int, default=224)
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_train(args):
+    from brightvo_core.vonet.config import ModelConfig
+    from brightvo_core.vonet.training import train, TrainConfig
+
+    model = ModelConfig(size=args.model, fusion=args.fusion, image_height=args.height,
+                        image_width=args.width)
+    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
+                         augment=args.augment, max_steps_per_epoch=args.max_steps_per_epoch,
+                         nll_beta=args.nll_beta,
+                         seed=args.seed, workers=args.workers)
+    best = train(model, args.train, args.val or [], args.out, config, pretrained=args.pretrained,
+                 resume=args.resume, device=args.device)
+    print(f'{args.out}: best validation loss {best:.4f} (best.safetensors, metrics.csv)')
+    return 0
+
+
+def add_train(sub):
+    from brightvo_core.vonet.config import FUSIONS, SIZES
+    from brightvo_core.vonet.training import TrainConfig
+
+    d = TrainConfig()
+    p = sub.add_parser('train', help='train the network on KITTI-layout sequences',
+                       description='Train BrightVO on sequences given as ROOT:SEQ (KITTI '
+                                   'odometry, KiC4R, simulator output). Validation is by whole '
+                                   'sequence. Under torchrun it trains with DDP.')
+    p.add_argument('--train', nargs='+', required=True, metavar='ROOT:SEQ')
+    p.add_argument('--val', nargs='*', metavar='ROOT:SEQ', help='held-out sequences')
+    p.add_argument('--out', required=True, help='run folder (last.pt, best.safetensors, '
+                                                'metrics.csv)')
+    p.add_argument('--model', choices=tuple(SIZES), default='tiny')
+    p.add_argument('--fusion', choices=FUSIONS, default='early')
+    p.add_argument('--height', type=int, default=224, help='input height (multiple of 16)')
+    p.add_argument('--width', type=int, default=224, help='input width (multiple of 16)')
+    p.add_argument('--pretrained', help='local ViT weights (timm/DeiT or Hugging Face layout)')
+    p.add_argument('--epochs', type=int, default=d.epochs)
+    p.add_argument('--batch-size', type=int, default=d.batch_size)
+    p.add_argument('--lr', type=float, default=d.lr)
+    p.add_argument('--nll-beta', type=float, default=d.nll_beta,
+                   help='beta-NLL weight exponent (0: plain Gaussian NLL)')
+    p.add_argument('--augment', type=float, default=d.augment,
+                   help='probability of the low-light augmentation per pair')
+    p.add_argument('--max-steps-per-epoch', type=int, default=0, help='0: the whole set')
+    p.add_argument('--workers', type=int, default=0, help='data loader processes')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--device', help='cpu, cuda, cuda:1 (default: cuda when present)')
+    p.add_argument('--resume', action='store_true', help='continue OUT/last.pt')
+    p.set_defaults(func=cmd_train)
+
+
+COMMANDS = (add_evaluate, add_info, add_simulate, add_run, add_convert, add_bench, add_train)
 
 
 def build_parser():

@@ -37,6 +37,8 @@ NODE_ONLY_PARAMETERS = ('image_transport', 'publish_tf', 'frontend', 'path_max_l
                         'camera_info_timeout_s', 'camera_intrinsics', 'stereo',
                         'use_sim_time')
 RPE_UNITS = ('frames', 'm')
+# the network Predictor's precision modes (brightvo_core.vonet.predictor; measured by bench)
+INFERENCE_MODES = ('fp32', 'bf16', 'compile', 'compile-bf16', 'int8')
 BACKEND_MODES = ('fused', 'vo', 'imu')
 
 
@@ -176,6 +178,23 @@ def _transform(xyz, quat_xyzw):
 
 
 @dataclass(frozen=True)
+class NetworkConfig:
+    """The BrightVO network front end (used when the front end is ``brightvo``)."""
+
+    # safetensors checkpoint; empty: the demo checkpoint shipped with the package
+    checkpoint: str = ''
+    mode: str = 'fp32'
+    threads: int = 2
+
+    def validate(self):
+        if self.mode not in INFERENCE_MODES:
+            raise ConfigError(f'network.mode: {self.mode!r} is not one of '
+                              f'{", ".join(INFERENCE_MODES)}')
+        if self.threads < 1:
+            raise ConfigError(f'network.threads: {self.threads} must be >= 1')
+
+
+@dataclass(frozen=True)
 class BackendConfig:
     """The sliding-window smoother, its initialisation and its failure checks."""
 
@@ -241,6 +260,7 @@ class BrightVOConfig:
     imu: ImuConfig = field(default_factory=ImuConfig)
     extrinsics: ExtrinsicsConfig = field(default_factory=ExtrinsicsConfig)
     backend: BackendConfig = field(default_factory=BackendConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def validate(self):
         for f in dataclasses.fields(self):

@@ -24,6 +24,7 @@ has.
 """
 
 import dataclasses
+import functools
 import json
 import logging
 import resource
@@ -119,6 +120,18 @@ def camera_intrinsics(path, topic, required=True):
     return None
 
 
+@functools.lru_cache(maxsize=2)
+def _network_frontend(network_config, checkpoint):
+    # one network for the fused and VO-only passes: loading (and compiling) it once; it keeps
+    # no state between pairs but the preprocessed previous frame, keyed by its stamp
+    from brightvo_core.frontends.network import load_network_frontend
+
+    frontend = load_network_frontend(network_config, checkpoint)
+    LOG.info('front end: BrightVO network (%s, %s)', checkpoint or network_config.checkpoint
+             or 'demo checkpoint', network_config.mode)
+    return frontend
+
+
 def make_frontend(name, path, config, checkpoint=None):
     """
     Build the configured front end, or fail with a clear error when none is usable.
@@ -138,8 +151,7 @@ def make_frontend(name, path, config, checkpoint=None):
         LOG.info('front end: monocular (translation scale from the IMU)')
         return GeometricFrontend(left)
     if name == 'brightvo':
-        raise BrightVOError('the BrightVO network front end is not available in this release '
-                            'yet (no trained checkpoint ships); use --frontend geometric')
+        return _network_frontend(config.network, checkpoint)
     raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
 
 

@@ -46,7 +46,8 @@ NODE_DESCRIPTIONS = {
     'image_transport': 'raw (sensor_msgs/Image on "image") or compressed '
                        '(sensor_msgs/CompressedImage on "image/compressed")',
     'publish_tf': 'broadcast odom_frame -> base_frame (false when robot_localization fuses us)',
-    'frontend': 'relative-pose front end: geometric (the network front end is not shipped yet)',
+    'frontend': 'relative-pose front end: geometric (classical, stereo when a right camera '
+                'exists) or brightvo (the network; network.* parameters)',
     'path_max_length': 'poses kept in the published nav_msgs/Path',
     'extrinsics_from_tf': 'look up base_frame -> camera / IMU frames in TF once at start; '
                           'false: use the extrinsics.* parameters',
@@ -91,8 +92,8 @@ def read_parameters(node):
     if options.image_transport not in ('raw', 'compressed'):
         raise ConfigError(f'image_transport: {options.image_transport!r} not in (raw, '
                           'compressed)')
-    if options.frontend != 'geometric':
-        raise ConfigError(f'frontend: {options.frontend!r} is not available (geometric)')
+    if options.frontend not in ('geometric', 'brightvo'):
+        raise ConfigError(f'frontend: {options.frontend!r} is not one of (geometric, brightvo)')
     if options.path_max_length < 1 or options.tf_timeout_s < 0:
         raise ConfigError('path_max_length must be >= 1 and tf_timeout_s >= 0')
     if len(options.camera_intrinsics) != 6:

@@ -69,6 +69,8 @@ class VoNode(Node):
         self.encoder = conversions.rclpy_encoder()
         self.estimator = None
         self.intrinsics = None
+        # the network loads (and warms up) here, so the first frames are not the slow ones
+        self.network = self._load_network() if self.options.frontend == 'brightvo' else None
         self._lock = threading.Lock()
         self._path = collections.deque(maxlen=self.options.path_max_length)
         self._last_stamp_ns = None
@@ -133,14 +135,23 @@ class VoNode(Node):
 
         config = self._extrinsics(camera_frame, imu_frame)
         right = self.right_intake.intrinsics
-        stereo = self.options.stereo and right is not None and right.baseline_m > 0
-        frontend = (StereoFrontend(self.intrinsics, right.baseline_m) if stereo
-                    else GeometricFrontend(self.intrinsics))
+        stereo = (self.network is None and self.options.stereo and right is not None
+                  and right.baseline_m > 0)
+        frontend = self.network or (StereoFrontend(self.intrinsics, right.baseline_m) if stereo
+                                    else GeometricFrontend(self.intrinsics))
         self.pairing = StereoPairing(stereo)
         self.estimator = OnlineEstimator(config, frontend, self._on_state)
         self.estimator.start()
         self.get_logger().info(f'estimator started ({frontend.name} front end + IMU'
                                f'{f", baseline {right.baseline_m:.3f} m" if stereo else ""})')
+
+    def _load_network(self):
+        from brightvo_core.frontends.network import load_network_frontend
+
+        network = load_network_frontend(self.config.network)
+        source = self.config.network.checkpoint or 'demo checkpoint (simulator-trained)'
+        self.get_logger().info(f'network front end: {source}, {self.config.network.mode}')
+        return network
 
     def _extrinsics(self, camera_frame, imu_frame):
         config = self.config

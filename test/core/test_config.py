@@ -48,6 +48,8 @@ def test_flatten_lists_every_leaf_with_dotted_names():
     ({'evaluation': {'alignment': 'affine'}}, r'evaluation\.alignment'),
     ({'evaluation': {'rpe_delta': -1}}, r'evaluation\.rpe_delta'),
     ({'frames': {'odom_frame': 'a', 'base_frame': 'a'}}, 'must differ'),
+    ({'network': {'mode': 'fp8'}}, r"network\.mode: 'fp8' is not one of fp32"),
+    ({'network': {'threads': 0}}, r'network\.threads: 0'),
     ({'topics': 'x'}, 'expected a mapping'),
 ])
 def test_invalid_values_name_the_parameter(values, message):

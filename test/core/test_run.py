@@ -75,9 +75,30 @@ def test_odometry_bag_has_odometry_path_and_tf_static(run_dir, bag):
     assert odometry[0].frame_id == 'odom' and odometry[0].child_frame_id == 'base_link'
 
 
-def test_unusable_front_end_is_a_clear_error(bag, tmp_path, capsys):
-    assert main(['run', str(bag), '--frontend', 'brightvo', '--out', str(tmp_path)]) == 2
-    assert 'use --frontend geometric' in capsys.readouterr().err
+def test_network_front_end_runs_from_a_checkpoint(bag, tmp_path):
+    from brightvo_core.vonet.checkpoint import save_checkpoint
+    from brightvo_core.vonet.config import ModelConfig
+    from brightvo_core.vonet.model import BrightVONet
+    import torch
+
+    torch.manual_seed(0)
+    model = BrightVONet(ModelConfig(size='tiny', image_height=32, image_width=96))
+    # an untrained network that predicts the mean motion (1 m forward, wide variance)
+    model.set_target_statistics([0, 0, 1.0, 0, 0, 0], [0.5, 0.5, 0.5, 0.01, 0.01, 0.01])
+    save_checkpoint(tmp_path / 'net.safetensors', model)
+    out = tmp_path / 'run'
+    assert main(['run', str(bag), '--frontend', 'brightvo', '--checkpoint',
+                 str(tmp_path / 'net.safetensors'), '--out', str(out)]) == 0
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['frontend'] == 'brightvo'
+    assert np.isfinite(metrics['fused']['ate_rmse_m']) and 'ate_rmse_m' in metrics['vo_only']
+    assert len(read_tum(out / 'trajectory.tum')) >= 70
+
+
+def test_missing_checkpoint_is_a_clear_error(bag, tmp_path, capsys):
+    assert main(['run', str(bag), '--frontend', 'brightvo', '--checkpoint',
+                 str(tmp_path / 'none.safetensors'), '--out', str(tmp_path)]) == 2
+    assert 'none.safetensors: no such checkpoint' in capsys.readouterr().err
 
 
 def test_bag_without_camera_is_a_clear_error(tmp_path, capsys):

@@ -1,0 +1,315 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``brightvo train``: fit a BrightVONet to KITTI-layout sequences, resumable, one or many GPUs.
+
+Per epoch: train (Gaussian NLL with the predicted log-variance, AdamW, cosine schedule with
+warm-up, gradient clipping, bf16 autocast on CUDA), validate on whole held-out sequences
+(loss, and t_rel / r_rel / ATE of the chained predictions), then write OUT/last.pt (resume
+state), OUT/best.safetensors (best validation loss) and OUT/metrics.csv. Launched under
+``torchrun`` it trains with DistributedDataParallel (NCCL on GPUs, gloo on CPUs); rank 0
+alone validates and writes.
+"""
+
+import csv
+import dataclasses
+from dataclasses import dataclass
+import io
+import json
+import logging
+import math
+import os
+from pathlib import Path
+
+from brightvo_core.errors import BrightVOError, ModelError
+from brightvo_core.evaluation.report import evaluate
+from brightvo_core.evaluation.trajectory import Trajectory
+from brightvo_core.fileio import atomic_output, write_text_atomic
+from brightvo_core.geometry import make_transform, so3_exp
+from brightvo_core.vonet.checkpoint import save_checkpoint
+from brightvo_core.vonet.data import PairDataset, SequencePairs
+from brightvo_core.vonet.model import BrightVONet
+from brightvo_core.vonet.weights import load_backbone
+import numpy as np
+import torch
+import torch.distributed as dist
+
+LOG = logging.getLogger(__name__)
+METRICS_COLUMNS = ('epoch', 'step', 'lr', 'train_loss', 'val_loss', 'val_t_rel_pct',
+                   'val_r_rel_deg_per_100m', 'val_ate_m')
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings (the paper's: AdamW, lr 1e-4, batch 12)."""
+
+    epochs: int = 20
+    batch_size: int = 12
+    lr: float = 1e-4
+    weight_decay: float = 0.05
+    warmup_fraction: float = 0.05
+    grad_clip: float = 1.0
+    # normalised targets already put every axis on the same scale; >1 favours rotation,
+    # whose errors grow into position errors along the whole remaining path
+    rotation_weight: float = 2.0
+    # beta-NLL (Seitzer et al., ICLR 2022): each axis's NLL weighted by its (detached)
+    # predicted variance^beta. Plain NLL (0) lets a network park on large variances, which
+    # shrinks the gradient on the mean; 0.5 keeps learning the mean at MSE-like speed
+    nll_beta: float = 0.5
+    augment: float = 0.5
+    max_steps_per_epoch: int = 0
+    seed: int = 0
+    workers: int = 0
+
+    def __post_init__(self):
+        for name in ('epochs', 'batch_size'):
+            if getattr(self, name) < 1:
+                raise BrightVOError(f'{name} must be >= 1, got {getattr(self, name)}')
+        if self.lr <= 0 or not 0 <= self.augment <= 1:
+            raise BrightVOError('lr must be > 0 and augment in [0, 1]')
+
+
+def gaussian_nll(mean, log_var, target, rotation_weight, beta=0.0):
+    """Per-axis Gaussian negative log-likelihood (up to a constant), rotation axes weighted."""
+    per_axis = 0.5 * (torch.exp(-log_var) * (mean - target) ** 2 + log_var)
+    if beta:
+        per_axis = per_axis * torch.exp(beta * log_var.detach())
+    weights = per_axis.new_tensor([1.0, 1.0, 1.0] + [rotation_weight] * 3)
+    return (per_axis * weights).sum(dim=1).mean() / weights.sum()
+
+
+class _Distributed:
+    """Rank / world size from torchrun's environment; a single process otherwise."""
+
+    def __init__(self, device):
+        self.world = int(os.environ.get('WORLD_SIZE', '1'))
+        self.rank = int(os.environ.get('RANK', '0'))
+        if self.world > 1 and not dist.is_initialized():
+            dist.init_process_group('nccl' if device.type == 'cuda' else 'gloo')
+        self.main = self.rank == 0
+
+    def barrier(self):
+        if self.world > 1:
+            dist.barrier()
+
+    def close(self):
+        if self.world > 1 and dist.is_initialized():
+            dist.destroy_process_group()
+
+
+def train(model_config, train_specs, val_specs, out_dir, config=TrainConfig(),
+          pretrained=None, resume=False, device=None, progress=True):
+    """Train and return the best validation loss; see the module docstring for the outputs."""
+    out_dir = Path(out_dir)
+    device = torch.device(device or ('cuda' if torch.cuda.is_available() else 'cpu'))
+    ddp = _Distributed(device)
+    if device.type == 'cuda' and ddp.world > 1:
+        device = torch.device('cuda', int(os.environ.get('LOCAL_RANK', '0')))
+        torch.cuda.set_device(device)
+    try:
+        return _train(model_config, train_specs, val_specs, out_dir, config, pretrained, resume,
+                      device, ddp, progress)
+    finally:
+        ddp.close()
+
+
+def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, resume, device,
+           ddp, progress):
+    state_path = out_dir / 'last.pt'
+    if state_path.exists() and not resume:
+        raise BrightVOError(f'{out_dir}: holds a training run (last.pt); pass --resume to '
+                            'continue it or choose another --out')
+    torch.manual_seed(config.seed)
+    height, width = model_config.image_height, model_config.image_width
+    train_set = PairDataset([SequencePairs.load(s, height, width) for s in train_specs],
+                            augment=config.augment, seed=config.seed)
+    val_seqs = [SequencePairs.load(s, height, width) for s in val_specs]
+    if len(train_set) == 0:
+        raise BrightVOError('no training pairs (each sequence needs two frames or more)')
+    model = BrightVONet(model_config)
+    if pretrained:
+        report = load_backbone(model, pretrained)
+        if ddp.main:
+            LOG.info(report.summary())
+    targets = train_set.targets()
+    model.set_target_statistics(targets.mean(axis=0), targets.std(axis=0))
+    model.to(device)
+    loader, sampler = _loader(train_set, config, ddp)
+    steps_per_epoch = len(loader) if not config.max_steps_per_epoch else min(
+        len(loader), config.max_steps_per_epoch)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr,
+                                  weight_decay=config.weight_decay)
+    scheduler = _cosine(optimizer, steps_per_epoch * config.epochs, config.warmup_fraction)
+    start_epoch, best, rows = 0, math.inf, []
+    if resume and state_path.exists():
+        start_epoch, best, rows = _restore(state_path, model, optimizer, scheduler, model_config)
+    net = model
+    if ddp.world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[device.index] if device.type == 'cuda' else None)
+    for epoch in range(start_epoch, config.epochs):
+        train_set.epoch = epoch
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        loss = _train_epoch(net, loader, optimizer, scheduler, config, device, steps_per_epoch,
+                            f'epoch {epoch + 1}/{config.epochs}', progress and ddp.main)
+        if ddp.main:
+            row = _validate(model, val_seqs, config, device)
+            row.update(epoch=epoch + 1, step=scheduler.last_epoch,
+                       lr=scheduler.get_last_lr()[0], train_loss=loss)
+            rows.append(row)
+            val = row['val_loss'] if val_seqs else loss
+            if val < best:
+                best = val
+                save_checkpoint(out_dir / 'best.safetensors', model, _info(
+                    train_specs, val_specs, config, row))
+            _save_state(state_path, model, optimizer, scheduler, epoch + 1, best, rows)
+            _write_metrics(out_dir / 'metrics.csv', rows)
+            LOG.info('epoch %d: train %.4f val %s', epoch + 1, loss, row['val_loss'])
+        ddp.barrier()
+    return best
+
+
+def _loader(dataset, config, ddp):
+    sampler = None
+    if ddp.world > 1:
+        sampler = torch.utils.data.distributed.DistributedSampler(
+            dataset, num_replicas=ddp.world, rank=ddp.rank, shuffle=True, seed=config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    loader = torch.utils.data.DataLoader(
+        dataset, batch_size=config.batch_size, shuffle=sampler is None, sampler=sampler,
+        drop_last=len(dataset) >= config.batch_size * ddp.world, num_workers=config.workers,
+        generator=generator)
+    return loader, sampler
+
+
+def _cosine(optimizer, total_steps, warmup_fraction):
+    warmup = max(1, int(total_steps * warmup_fraction))
+
+    def factor(step):
+        if step < warmup:
+            return (step + 1) / warmup
+        progress = (step - warmup) / max(1, total_steps - warmup)
+        return 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+
+
+def _autocast(device):
+    # bf16 where the hardware does it well (GPUs); on the CPU small models train faster in fp32
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=device.type == 'cuda')
+
+
+def _train_epoch(net, loader, optimizer, scheduler, config, device, steps, label, show):
+    from tqdm import tqdm
+    module = net.module if hasattr(net, 'module') else net
+    net.train()
+    total, count = 0.0, 0
+    with tqdm(total=steps, desc=label, unit='step', disable=not show) as bar:
+        for step, (prev, cur, target) in enumerate(loader):
+            if step >= steps:
+                break
+            prev, cur, target = prev.to(device), cur.to(device), target.to(device)
+            target = (target - module.target_mean) / module.target_std
+            with _autocast(device):
+                mean, log_var = net(prev, cur)
+            loss = gaussian_nll(mean.float(), log_var.float(), target, config.rotation_weight,
+                                config.nll_beta)
+            if not torch.isfinite(loss):
+                raise ModelError(f'{label}: the loss became {loss.item()} at step {step}')
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
+            optimizer.step()
+            scheduler.step()
+            total, count = total + loss.item(), count + 1
+            bar.set_postfix(loss=f'{total / count:.4f}')
+            bar.update(1)
+    return total / max(count, 1)
+
+
+@torch.no_grad()
+def _validate(model, sequences, config, device):
+    """Loss over every pair of the held-out sequences and KITTI figures of their chained poses."""
+    row = dict.fromkeys(METRICS_COLUMNS, math.nan)
+    if not sequences:
+        return row
+    model.eval()
+    losses, t_rel, r_rel, ate = [], [], [], []
+    for seq in sequences:
+        poses = [np.eye(4)]
+        for start in range(0, len(seq), 32):
+            idx = range(start, min(start + 32, len(seq)))
+            prev = torch.stack([seq.pair(i)[0] for i in idx]).to(device)
+            cur = torch.stack([seq.pair(i)[1] for i in idx]).to(device)
+            target = torch.as_tensor(seq.targets[list(idx)], dtype=torch.float32, device=device)
+            with _autocast(device):
+                mean, log_var = model(prev, cur)
+            norm = (target - model.target_mean) / model.target_std
+            losses.append(gaussian_nll(mean.float(), log_var.float(), norm,
+                                       config.rotation_weight).item() * len(idx))
+            pose, _ = model.denormalise(mean, log_var)
+            for p in pose.cpu().numpy().astype(np.float64):
+                poses.append(poses[-1] @ make_transform(so3_exp(p[3:]), p[:3]))
+        summary = evaluate(Trajectory(np.array(poses), seq.stamps_ns),
+                           Trajectory(seq.poses, seq.stamps_ns))
+        t_rel.append(summary['kitti_t_rel_pct'])
+        r_rel.append(summary['kitti_r_rel_deg_per_100m'])
+        ate.append(summary['ate_rmse_m'])
+    model.train()
+    pairs = sum(len(s) for s in sequences)
+    row.update(val_loss=sum(losses) / pairs, val_t_rel_pct=_mean(t_rel),
+               val_r_rel_deg_per_100m=_mean(r_rel), val_ate_m=_mean(ate))
+    return row
+
+
+def _mean(values):
+    values = [v for v in values if v == v]
+    return float(np.mean(values)) if values else math.nan
+
+
+def _info(train_specs, val_specs, config, row):
+    return {'train': list(map(str, train_specs)), 'val': list(map(str, val_specs)),
+            'train_config': dataclasses.asdict(config), 'epoch': row['epoch'],
+            'validation': {k: row[k] for k in METRICS_COLUMNS if k.startswith('val')}}
+
+
+def _save_state(path, model, optimizer, scheduler, epoch, best, rows):
+    state = {'model': model.state_dict(), 'optimizer': optimizer.state_dict(),
+             'scheduler': scheduler.state_dict(), 'epoch': epoch, 'best': best,
+             'config': model.config.to_json(), 'rows': json.dumps(rows)}
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(buffer.getvalue())
+
+
+def _restore(path, model, optimizer, scheduler, model_config):
+    state = torch.load(path, map_location='cpu', weights_only=True)
+    if state['config'] != model_config.to_json():
+        raise ModelError(f'{path}: was trained with another architecture ({state["config"]}); '
+                         'resume with the same model options')
+    model.load_state_dict(state['model'])
+    optimizer.load_state_dict(state['optimizer'])
+    scheduler.load_state_dict(state['scheduler'])
+    LOG.info('resuming %s after epoch %d', path, state['epoch'])
+    return state['epoch'], state['best'], json.loads(state['rows'])
+
+
+def _write_metrics(path, rows):
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=METRICS_COLUMNS, extrasaction='ignore')
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, buffer.getvalue())

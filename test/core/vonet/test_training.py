@@ -1,0 +1,126 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""`brightvo train` on simulated KITTI-layout sequences: the loss falls, runs resume, DDP works."""
+
+import csv
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from brightvo_core.cli import main
+from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
+from brightvo_core.errors import BrightVOError, DatasetError
+from brightvo_core.vonet.checkpoint import load_checkpoint
+from brightvo_core.vonet.config import ModelConfig
+from brightvo_core.vonet.data import low_light, PairDataset, parse_sequence, SequencePairs
+from brightvo_core.vonet.training import train, TrainConfig
+import numpy as np
+import pytest
+import torch
+
+SMALL = ModelConfig(size='tiny', image_height=32, image_width=96, drop_path=0.0)
+
+
+@pytest.fixture(scope='module')
+def sequences(tmp_path_factory):
+    root = tmp_path_factory.mktemp('sim')
+    specs = []
+    for name, condition, seed in (('a', 'day', 5), ('b', 'night', 6)):
+        simulate(SimulationSpec(condition, duration_s=4.0, seed=seed, scale=0.2), root / name)
+        specs.append(f'{root / name}:00')
+    return specs
+
+
+def rows(path):
+    with open(path, newline='') as stream:
+        return list(csv.DictReader(stream))
+
+
+def test_tiny_model_loss_falls_and_the_best_checkpoint_loads(sequences, tmp_path):
+    config = TrainConfig(epochs=4, batch_size=8, lr=1e-3, augment=0.0, warmup_fraction=0.1)
+    train(SMALL, sequences[:1], sequences[1:], tmp_path, config, progress=False)
+    log = rows(tmp_path / 'metrics.csv')
+    assert [int(r['epoch']) for r in log] == [1, 2, 3, 4]
+    losses = [float(r['train_loss']) for r in log]
+    assert losses[-1] < losses[0] - 0.2, losses
+    assert all(np.isfinite(float(r['val_loss'])) and float(r['val_ate_m']) >= 0 for r in log)
+    model, model_config, info = load_checkpoint(tmp_path / 'best.safetensors')
+    assert model_config == SMALL and info['train'] == sequences[:1]
+    seq = SequencePairs.load(sequences[0], 32, 96)
+    assert torch.allclose(model.target_mean, torch.as_tensor(seq.targets.mean(0),
+                                                             dtype=torch.float32), atol=1e-6)
+
+
+def test_a_run_resumes_where_it_stopped_and_refuses_to_overwrite(sequences, tmp_path):
+    args = ['train', '--train', sequences[0], '--val', sequences[1], '--out', str(tmp_path),
+            '--height', '32', '--width', '96', '--batch-size', '8', '--augment', '0']
+    assert main([*args, '--epochs', '1']) == 0
+    assert main([*args, '--epochs', '2']) == 2  # last.pt exists, no --resume
+    assert main([*args, '--epochs', '2', '--resume']) == 0
+    assert [r['epoch'] for r in rows(tmp_path / 'metrics.csv')] == ['1', '2']
+
+
+def test_a_different_architecture_does_not_resume(sequences, tmp_path):
+    train(SMALL, sequences[:1], [], tmp_path, TrainConfig(epochs=1, batch_size=8),
+          progress=False)
+    other = ModelConfig(size='tiny', fusion='joint', image_height=32, image_width=96)
+    with pytest.raises(BrightVOError, match='another architecture'):
+        train(other, sequences[:1], [], tmp_path, TrainConfig(epochs=2), resume=True,
+              progress=False)
+
+
+def test_two_processes_train_with_ddp_over_gloo(sequences, tmp_path):
+    env = dict(os.environ, OMP_NUM_THREADS='1')
+    proc = subprocess.run(
+        [sys.executable, '-m', 'torch.distributed.run', '--nproc_per_node', '2',
+         '--master_port', '29517', '-m', 'brightvo_core.cli', 'train', '--train', sequences[0],
+         '--val', sequences[1], '--out', str(tmp_path), '--height', '32', '--width', '96',
+         '--batch-size', '4', '--epochs', '2', '--augment', '0', '--device', 'cpu'],
+        capture_output=True, text=True, timeout=600, env=env, cwd=Path(__file__).parents[3])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    log = rows(tmp_path / 'metrics.csv')
+    # 39 pairs over 2 ranks (the sampler pads to 40): 5 steps of 4 per rank and epoch, not 9
+    assert [int(r['step']) for r in log] == [5, 10]
+    load_checkpoint(tmp_path / 'best.safetensors')
+
+
+def test_low_light_augmentation_darkens_both_frames_alike():
+    g = torch.Generator().manual_seed(0)
+    prev = torch.full((3, 16, 16), 0.6)
+    cur = torch.full((3, 16, 16), 0.6)
+    dark_prev, dark_cur = low_light(prev, cur, g)
+    assert dark_prev.mean() < 0.45 and abs(dark_prev.mean() - dark_cur.mean()) < 0.05
+    assert not torch.equal(dark_prev, dark_cur) or dark_prev.std() == 0  # noise is per frame
+
+
+def test_augmentation_is_deterministic_for_a_seed(sequences):
+    seq = SequencePairs.load(sequences[0], 32, 96)
+    a, b = PairDataset([seq], augment=1.0, seed=3), PairDataset([seq], augment=1.0, seed=3)
+    assert all(torch.equal(x, y) for x, y in zip(a[5], b[5], strict=True))
+    assert a[5][0].mean() < seq.pair(5)[0].mean()
+
+
+def test_sequence_specs_and_missing_poses_are_clear_errors(sequences, tmp_path):
+    assert parse_sequence('/data/kitti:05') == (Path('/data/kitti'), '05')
+    with pytest.raises(DatasetError, match='ROOT:SEQUENCE'):
+        parse_sequence('/data/kitti')
+    root, seq = parse_sequence(sequences[0])
+    (root / 'poses' / f'{seq}.txt').rename(tmp_path / 'moved.txt')
+    try:
+        with pytest.raises(DatasetError, match='training needs ground-truth poses'):
+            SequencePairs.load(sequences[0], 32, 96)
+    finally:
+        (tmp_path / 'moved.txt').rename(root / 'poses' / f'{seq}.txt')
