@@ -176,17 +176,12 @@ def cmd_run(args):
 
     from brightvo_core import runner
     from brightvo_core.config import BrightVOConfig, load_config
-    from brightvo_core.datasets.rosbag import BagReader
     from tqdm import tqdm
 
     config = load_config(args.config) if args.config else BrightVOConfig().validate()
     config = runner.bag_extrinsics(args.bag, config)
     out = Path(args.out or Path('runs') / Path(args.bag).stem)
-    with BagReader(args.bag) as bag:
-        t = config.topics
-        total = bag.message_count([name for name in (
-            t.image, t.image + '/compressed', t.right_image, t.right_image + '/compressed',
-            t.imu, t.gnss, t.ground_truth) if name in bag.topics])
+    total = runner.message_total(args.bag, config)
 
     def one_pass(mode, label):
         cfg = dataclasses.replace(config, backend=dataclasses.replace(config.backend, mode=mode))
@@ -377,7 +372,29 @@ def add_train(sub):
     p.set_defaults(func=cmd_train)
 
 
-COMMANDS = (add_evaluate, add_info, add_simulate, add_run, add_convert, add_bench, add_train)
+def cmd_evaluate_suite(args):
+    from brightvo_core.evaluation.suite import load_suite, run_suite
+
+    suite = load_suite(args.suite)
+    rows = run_suite(suite, args.out)
+    failed = sum(1 for r in rows if r.get('error'))
+    print(f'{args.out}/report.md: {len(rows)} runs, {failed} failed '
+          '(report.html, results.json, trajectories.png, error_vs_distance.png)')
+    return 0
+
+
+def add_evaluate_suite(sub):
+    p = sub.add_parser('evaluate-suite', help='run sequences x configurations into one report',
+                       description='Run every sequence of a suite file in every configuration '
+                                   '(front end, IMU, GNSS, checkpoint) and write tables and '
+                                   "plots like the paper's. See suites/*.yaml.")
+    p.add_argument('suite', help='suite YAML (e.g. suites/sim_conditions.yaml)')
+    p.add_argument('--out', required=True, help='report folder (data/ and runs/ inside)')
+    p.set_defaults(func=cmd_evaluate_suite)
+
+
+COMMANDS = (add_evaluate, add_evaluate_suite, add_info, add_simulate, add_run, add_convert,
+            add_bench, add_train)
 
 
 def build_parser():

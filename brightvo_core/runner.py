@@ -202,6 +202,15 @@ def run_pass(path, config, frontend, progress=None):
                      counters.get('frames', 0) / max(elapsed, 1e-9), interrupted)
 
 
+def message_total(path, config):
+    """How many messages a pass reads (what a progress bar counts to)."""
+    t = config.topics
+    with BagReader(path) as bag:
+        return bag.message_count([name for name in (
+            t.image, t.image + '/compressed', t.right_image, t.right_image + '/compressed',
+            t.imu, t.gnss, t.ground_truth) if name in bag.topics])
+
+
 def _image_topic(base, available):
     return next((t for t in (base, base + '/compressed') if t in available), None)
 
