@@ -251,10 +251,11 @@ def cmd_convert(args):
     from tqdm import tqdm
 
     if args.dataset == 'kitti':
-        if args.raw:
-            raise BrightVOError('--raw (KITTI raw OXTS as IMU and GNSS) is not supported yet; '
-                                'convert the odometry sequence without it')
         sequence = KittiSequence(args.odometry, args.sequence, args.camera)
+        if args.raw:
+            from brightvo_core.datasets.kitti_raw import KittiOdometryWithRaw
+
+            sequence = KittiOdometryWithRaw(sequence, args.raw)
     elif args.dataset == 'euroc':
         from brightvo_core.datasets.euroc import EurocSequence
 
@@ -279,7 +280,8 @@ def add_convert(sub):
     kitti.add_argument('--sequence', required=True, help='sequence id, e.g. 06')
     kitti.add_argument('--camera', type=int, choices=(0, 2), default=0,
                        help='left camera: 0 (grey, with 1 as its stereo partner) or 2 (colour)')
-    kitti.add_argument('--raw', help='KITTI raw drive folder for IMU/GNSS (not supported yet)')
+    kitti.add_argument('--raw', help='KITTI raw drive folder (DATE/DATE_drive_NNNN_sync, or '
+                       '_extract for the 100 Hz OXTS): IMU, NavSatFix, T_cam_imu')
     kic4r = kinds.add_parser('kic4r', help='KiC4R layout (KITTI + imu.txt), also simulator '
                                            'output')
     kic4r.add_argument('root', help='root holding sequences/ and poses/')

@@ -25,7 +25,7 @@ from brightvo_core.config import TopicsConfig
 from brightvo_core.datasets.rosbag import BagWriter
 from brightvo_core.errors import DatasetError
 from brightvo_core.geometry import make_transform
-from brightvo_core.types import OdometrySample, StampedTransform
+from brightvo_core.types import ImuSample, OdometrySample, StampedTransform
 import numpy as np
 
 
@@ -37,12 +37,16 @@ def convert_sequence(sequence, out, topics=None, compress=False, overwrite=False
     imu = sequence.imu()
     if imu and sequence.T_body_imu is None:
         raise DatasetError(f'{sequence.dir / "calib.txt"}: an IMU file but no T_cam_imu row')
+    # IMU (and GNSS, from a KITTI raw drive) are interleaved with the frames in time order
+    sensors = sorted([(s.t_ns, topics.imu, s) for s in imu] +
+                     [(f.t_ns, topics.gnss, f) for f in getattr(sequence, 'gnss', list)()],
+                     key=lambda item: (item[0], item[1]))
     with BagWriter(out, overwrite=overwrite) as bag:
         _write_static(bag, sequence, topics, bool(imu))
         next_imu = 0
         for i, (left, right) in enumerate(sequence.frames()):
-            while next_imu < len(imu) and imu[next_imu].t_ns <= left.t_ns:
-                bag.write(topics.imu, imu[next_imu].t_ns, bag.encoder.imu(imu[next_imu]))
+            while next_imu < len(sensors) and sensors[next_imu][0] <= left.t_ns:
+                _write_sensor(bag, *sensors[next_imu])
                 next_imu += 1
             _write_camera(bag, topics.image, topics.camera_info, left, sequence.intrinsics,
                           compress)
@@ -54,10 +58,16 @@ def convert_sequence(sequence, out, topics=None, compress=False, overwrite=False
                     OdometrySample(left.t_ns, truth[i], None, 'world', 'base_link')))
             if progress:
                 progress(i + 1)
-        for sample in imu[next_imu:]:
-            bag.write(topics.imu, sample.t_ns, bag.encoder.imu(sample))
+        for item in sensors[next_imu:]:
+            _write_sensor(bag, *item)
         counts = dict(bag.counts)
     return counts
+
+
+def _write_sensor(bag, t_ns, topic, value):
+    message = (bag.encoder.imu(value) if isinstance(value, ImuSample)
+               else bag.encoder.navsatfix(value))
+    bag.write(topic, t_ns, message)
 
 
 def _write_camera(bag, image_topic, info_topic, frame, intrinsics, compress):

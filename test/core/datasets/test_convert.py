@@ -14,10 +14,10 @@
 
 """`brightvo convert`: KITTI odometry (real frames from ../shared) and KiC4R (simulated)."""
 
+from bag_helpers import read_back
 from brightvo_core.cli import main
 from brightvo_core.datasets.convert import convert_sequence
 from brightvo_core.datasets.kitti import KittiSequence, read_imu_file
-from brightvo_core.datasets.rosbag import BagReader
 from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
 from brightvo_core.errors import DatasetError
 from brightvo_core.evaluation.trajectory import read_kitti, read_times
@@ -28,14 +28,6 @@ import pytest
 
 IDENTITY = '1 0 0 0 0 1 0 0 0 0 1 0'
 P_ROW = '718.856 0 607.1928 0 0 718.856 185.2157 0 0 0 1 0'
-
-
-def read_back(path):
-    values = {}
-    with BagReader(path) as bag:
-        for message in bag.messages():
-            values.setdefault(message.topic, []).append(message.value)
-    return values
 
 
 def test_real_kitti_snippet_converts_with_counts_intrinsics_and_stamps(kitti_head, tmp_path):
