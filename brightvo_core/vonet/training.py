@@ -240,37 +240,50 @@ def _train_epoch(net, loader, optimizer, scheduler, config, device, steps, label
 
 
 @torch.no_grad()
+def sequence_figures(model, seq, rotation_weight=TrainConfig.rotation_weight, device='cpu'):
+    """
+    Return the validation figures of one sequence (loss, t_rel, r_rel, ATE, pairs).
+
+    The network's relative poses are chained from the first ground-truth frame (no IMU, no
+    smoother): what the front end alone is worth. Loss is the plain Gaussian NLL per pair;
+    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment.
+    """
+    was_training = model.training
+    model.eval()
+    loss, poses = 0.0, [np.eye(4)]
+    device = torch.device(device)
+    for start in range(0, len(seq), 32):
+        idx = range(start, min(start + 32, len(seq)))
+        prev = torch.stack([seq.pair(i)[0] for i in idx]).to(device)
+        cur = torch.stack([seq.pair(i)[1] for i in idx]).to(device)
+        target = torch.as_tensor(seq.targets[list(idx)], dtype=torch.float32, device=device)
+        with _autocast(device):
+            mean, log_var = model(prev, cur)
+        norm = (target - model.target_mean) / model.target_std
+        loss += gaussian_nll(mean.float(), log_var.float(), norm,
+                             rotation_weight).item() * len(idx)
+        pose, _ = model.denormalise(mean, log_var)
+        for p in pose.cpu().numpy().astype(np.float64):
+            poses.append(poses[-1] @ make_transform(so3_exp(p[3:]), p[:3]))
+    model.train(was_training)
+    summary = evaluate(Trajectory(np.array(poses), seq.stamps_ns),
+                       Trajectory(seq.poses, seq.stamps_ns))
+    return {'loss': loss / len(seq), 't_rel_pct': summary['kitti_t_rel_pct'],
+            'r_rel_deg_per_100m': summary['kitti_r_rel_deg_per_100m'],
+            'ate_m': summary['ate_rmse_m'], 'pairs': len(seq)}
+
+
 def _validate(model, sequences, config, device):
     """Loss over every pair of the held-out sequences and KITTI figures of their chained poses."""
     row = dict.fromkeys(METRICS_COLUMNS, math.nan)
     if not sequences:
         return row
-    model.eval()
-    losses, t_rel, r_rel, ate = [], [], [], []
-    for seq in sequences:
-        poses = [np.eye(4)]
-        for start in range(0, len(seq), 32):
-            idx = range(start, min(start + 32, len(seq)))
-            prev = torch.stack([seq.pair(i)[0] for i in idx]).to(device)
-            cur = torch.stack([seq.pair(i)[1] for i in idx]).to(device)
-            target = torch.as_tensor(seq.targets[list(idx)], dtype=torch.float32, device=device)
-            with _autocast(device):
-                mean, log_var = model(prev, cur)
-            norm = (target - model.target_mean) / model.target_std
-            losses.append(gaussian_nll(mean.float(), log_var.float(), norm,
-                                       config.rotation_weight).item() * len(idx))
-            pose, _ = model.denormalise(mean, log_var)
-            for p in pose.cpu().numpy().astype(np.float64):
-                poses.append(poses[-1] @ make_transform(so3_exp(p[3:]), p[:3]))
-        summary = evaluate(Trajectory(np.array(poses), seq.stamps_ns),
-                           Trajectory(seq.poses, seq.stamps_ns))
-        t_rel.append(summary['kitti_t_rel_pct'])
-        r_rel.append(summary['kitti_r_rel_deg_per_100m'])
-        ate.append(summary['ate_rmse_m'])
-    model.train()
-    pairs = sum(len(s) for s in sequences)
-    row.update(val_loss=sum(losses) / pairs, val_t_rel_pct=_mean(t_rel),
-               val_r_rel_deg_per_100m=_mean(r_rel), val_ate_m=_mean(ate))
+    figures = [sequence_figures(model, seq, config.rotation_weight, device) for seq in sequences]
+    pairs = sum(f['pairs'] for f in figures)
+    row.update(val_loss=sum(f['loss'] * f['pairs'] for f in figures) / pairs,
+               val_t_rel_pct=_mean([f['t_rel_pct'] for f in figures]),
+               val_r_rel_deg_per_100m=_mean([f['r_rel_deg_per_100m'] for f in figures]),
+               val_ate_m=_mean([f['ate_m'] for f in figures]))
     return row
 
 

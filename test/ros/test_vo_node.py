@@ -118,3 +118,28 @@ def test_node_publishes_odometry_tf_and_serves_reset(ros):
         executor.shutdown()
         node.destroy_node()
         driver.destroy_node()
+
+
+def test_network_front_end_loads_at_start_and_a_bad_checkpoint_stops_the_node(ros, tmp_path):
+    from brightvo_core.errors import ModelError
+    from brightvo_core.vonet.checkpoint import save_checkpoint
+    from brightvo_core.vonet.config import ModelConfig
+    from brightvo_core.vonet.model import BrightVONet
+    from brightvo_ros.vo_node import VoNode
+    from rclpy.parameter import Parameter
+    import torch
+
+    save_checkpoint(tmp_path / 'net.safetensors', BrightVONet(ModelConfig(
+        size='tiny', image_height=32, image_width=96)))
+    torch.set_num_threads(2)
+    node = VoNode(parameter_overrides=[
+        Parameter('frontend', value='brightvo'),
+        Parameter('network.checkpoint', value=str(tmp_path / 'net.safetensors'))])
+    try:
+        assert node.network is not None and node.network.name == 'brightvo'
+    finally:
+        node.destroy_node()
+    with pytest.raises(ModelError, match='no such checkpoint'):
+        VoNode(parameter_overrides=[
+            Parameter('frontend', value='brightvo'),
+            Parameter('network.checkpoint', value=str(tmp_path / 'none.safetensors'))])
