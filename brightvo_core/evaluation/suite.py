@@ -259,7 +259,12 @@ def run_suite(suite, out_dir, progress=True):
     rows, tracks = [], {}
     for spec in suite.sequences:
         try:
-            bag = prepare_sequence(spec, out_dir / 'data', None)
+            frames = (round(float(spec.params.get('duration', 60)) * 10)
+                      if spec.source == 'simulate' else None)
+            with tqdm(total=frames, unit='frame', desc=f'prepare {spec.name}',
+                      disable=not progress) as bar:
+                bag = prepare_sequence(spec, out_dir / 'data',
+                                       lambda n, bar=bar: bar.update(n - bar.n))
             total = runner.message_total(bag, base)
         except Exception as err:  # noqa: BLE001 (an unusable sequence is rows of errors)
             rows.extend({'sequence': spec.name, 'condition': spec.condition,

@@ -49,9 +49,13 @@ def demo_checkpoint():
 
 def load_network_frontend(network_config, checkpoint=None):
     """Build a NetworkFrontend from config (``checkpoint`` overrides it; none: the demo one)."""
+    from brightvo_core.errors import ModelError
     from brightvo_core.vonet.checkpoint import load_checkpoint
     from brightvo_core.vonet.predictor import Predictor
 
     path = checkpoint or network_config.checkpoint or demo_checkpoint()
+    if not (checkpoint or network_config.checkpoint) and not path.is_file():
+        raise ModelError(f'{path}: the demo checkpoint is not in this installation; give a '
+                         'checkpoint (--checkpoint, network.checkpoint)')
     model, _, _ = load_checkpoint(path)
     return NetworkFrontend(Predictor(model, network_config.mode, network_config.threads))

@@ -50,6 +50,10 @@ class ModelConfig:
     image_width: int = 224
     patch: int = 16
     brightness_channels: int = 32
+    # the illumination estimator runs on the image downsampled by this factor and its map is
+    # upsampled again: illumination is smooth, and at full resolution the 9x9 depth-wise conv
+    # cost a third of a ViT-S forward on 2 CPU cores (34 ms of 111 ms at 224x224)
+    brightness_stride: int = 4
     mlp_ratio: float = 4.0
     drop_path: float = 0.1
     # LayerNorm epsilon: 1e-6 in timm / DeiT weights, 1e-12 in Hugging Face ViT configs;
@@ -70,6 +74,9 @@ class ModelConfig:
                                  f'patch size {self.patch}')
         if self.brightness_channels < 1:
             raise ModelError(f'brightness_channels {self.brightness_channels}: must be >= 1')
+        if self.brightness_stride < 1 or self.patch % self.brightness_stride:
+            raise ModelError(f'brightness_stride {self.brightness_stride}: must divide the '
+                             f'patch size {self.patch}')
         if not 0.0 <= self.drop_path < 1.0:
             raise ModelError(f'drop_path {self.drop_path}: must be in [0, 1)')
         object.__setattr__(self, 'pixel_mean', tuple(float(v) for v in self.pixel_mean))

@@ -168,11 +168,14 @@ class BrightnessEstimator(nn.Module):
 
     L_p (the per-pixel channel mean) joins the image; a 1x1 conv, a 9x9 depth-wise conv
     (the features F_br) and a 1x1 conv give the illumination map L, and I_br = I + I * L.
-    The last conv starts at zero, so I_br = I until training says otherwise.
+    The last conv starts at zero, so I_br = I until training says otherwise. It works on the
+    image downsampled by ``stride`` (F_br stays at that resolution; L is upsampled
+    bilinearly before it brightens the full-resolution image).
     """
 
-    def __init__(self, channels):
+    def __init__(self, channels, stride=1):
         super().__init__()
+        self.stride = stride
         self.conv_in = nn.Conv2d(4, channels, kernel_size=1)
         self.depthwise = nn.Conv2d(channels, channels, kernel_size=9, padding=4, groups=channels)
         self.conv_out = nn.Conv2d(channels, 3, kernel_size=1)
@@ -183,9 +186,14 @@ class BrightnessEstimator(nn.Module):
         # fp32 for the same oneDNN bf16 convolution defect as the patch embedding (4 inputs)
         with _fp32(image):
             image = image.float()
-            mean = image.mean(dim=1, keepdim=True)
-            features = self.depthwise(self.conv_in(torch.cat([image, mean], dim=1)))
-            enhanced = image + image * self.conv_out(features)
+            small = F.avg_pool2d(image, self.stride) if self.stride > 1 else image
+            mean = small.mean(dim=1, keepdim=True)
+            features = self.depthwise(self.conv_in(torch.cat([small, mean], dim=1)))
+            illumination = self.conv_out(features)
+            if self.stride > 1:
+                illumination = F.interpolate(illumination, size=image.shape[-2:],
+                                             mode='bilinear', align_corners=False)
+            enhanced = image + image * illumination
         return features, enhanced
 
 
@@ -228,7 +236,8 @@ class BrightVONet(nn.Module):
         super().__init__()
         self.config = config
         early = config.fusion == 'early'
-        self.brightness = BrightnessEstimator(config.brightness_channels)
+        self.brightness = BrightnessEstimator(config.brightness_channels,
+                                              config.brightness_stride)
         self.encoder = VitEncoder(config, in_channels=6 if early else 3)
         gate_in = config.brightness_channels * (2 if early else 1)
         # one projection for all layers at once: brightness tokens -> 𝒱 of every layer
@@ -267,8 +276,8 @@ class BrightVONet(nn.Module):
 
     def _value_gates(self, f_prev, f_cur):
         """Brightness features pooled to the patch grid -> 𝒱 for each layer (class token: 1)."""
-        patch = self.config.patch
-        pooled = [F.avg_pool2d(f, patch).flatten(2).transpose(1, 2) for f in (f_prev, f_cur)]
+        cell = self.config.patch // self.config.brightness_stride  # one patch in F_br pixels
+        pooled = [F.avg_pool2d(f, cell).flatten(2).transpose(1, 2) for f in (f_prev, f_cur)]
         tokens = torch.cat(pooled, dim=2 if self.config.fusion == 'early' else 1)
         gates = self.brightness_gate(tokens).unflatten(-1, (self.config.depth, self.config.dim))
         gates = torch.cat([gates.new_ones(gates.shape[0], 1, *gates.shape[2:]), gates], dim=1)

@@ -110,5 +110,9 @@ def _prepare(model, mode):
             return torch.ao.quantization.quantize_dynamic(copy.deepcopy(model),
                                                           {torch.nn.Linear}, dtype=torch.qint8)
     if mode.startswith('compile'):
+        # freezing folds the weights into the graph as constants, which lets inductor prepack
+        # them for oneDNN (ViT-S compile+bf16: 52 ms with it, 72 ms without, 2 cores)
+        import torch._inductor.config as inductor_config
+        inductor_config.freezing = True
         return torch.compile(model, dynamic=False)
     return model

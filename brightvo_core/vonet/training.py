@@ -81,6 +81,20 @@ class TrainConfig:
             raise BrightVOError('lr must be > 0 and augment in [0, 1]')
 
 
+def target_statistics(targets):
+    """
+    Return the per-axis mean and a per-group scale (translation, rotation) of the targets.
+
+    One scale per group, not per axis: a car's vertical motion, pitch and roll vary by a
+    fraction of a millimetre per frame, and scaling them up to unit variance would make their
+    noise weigh as much as the forward motion and the yaw that matter.
+    """
+    std = targets.std(axis=0)
+    scale = np.concatenate([np.full(3, np.sqrt(np.mean(std[:3] ** 2))),
+                            np.full(3, np.sqrt(np.mean(std[3:] ** 2)))])
+    return targets.mean(axis=0), scale
+
+
 def gaussian_nll(mean, log_var, target, rotation_weight, beta=0.0):
     """Per-axis Gaussian negative log-likelihood (up to a constant), rotation axes weighted."""
     per_axis = 0.5 * (torch.exp(-log_var) * (mean - target) ** 2 + log_var)
@@ -143,8 +157,7 @@ def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, re
         report = load_backbone(model, pretrained)
         if ddp.main:
             LOG.info(report.summary())
-    targets = train_set.targets()
-    model.set_target_statistics(targets.mean(axis=0), targets.std(axis=0))
+    model.set_target_statistics(*target_statistics(train_set.targets()))
     model.to(device)
     loader, sampler = _loader(train_set, config, ddp)
     steps_per_epoch = len(loader) if not config.max_steps_per_epoch else min(

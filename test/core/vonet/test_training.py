@@ -62,6 +62,11 @@ def test_tiny_model_loss_falls_and_the_best_checkpoint_loads(sequences, tmp_path
     seq = SequencePairs.load(sequences[0], 32, 96)
     assert torch.allclose(model.target_mean, torch.as_tensor(seq.targets.mean(0),
                                                              dtype=torch.float32), atol=1e-6)
+    # one scale per group: translation axes share theirs, rotation axes theirs
+    std = seq.targets.std(0)
+    assert torch.allclose(model.target_std[:3], torch.tensor(
+        float(np.sqrt(np.mean(std[:3] ** 2)))).expand(3), rtol=1e-5)
+    assert model.target_std[3] == model.target_std[5]
 
 
 def test_a_run_resumes_where_it_stopped_and_refuses_to_overwrite(sequences, tmp_path):
