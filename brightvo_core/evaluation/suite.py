@@ -242,6 +242,7 @@ def _figures(metrics, timing, result):
                                            'kitti_r_rel_deg_per_100m', 'rpe_trans_m',
                                            'rpe_rot_deg', 'path_length_m', 'n_poses')}
     figures['frames_per_s'] = timing['frames_per_s']
+    figures['frames'] = result.counters.get('frames', 0)
     figures['stage_median_ms'] = {name: s['median_ms'] for name, s in timing['stages'].items()}
     figures['resets'] = result.counters.get('resets', 0)
     return figures

@@ -60,7 +60,14 @@ def _cell(rows, sequence, configuration, fmt):
                 and r['configuration'] == configuration), None)
     if row is None:
         return ''
-    return 'failed' if row.get('error') else fmt(row)
+    if row.get('error'):
+        return 'failed'
+    if not row.get('n_poses'):
+        return 'no estimate'
+    text = fmt(row)
+    # a figure over part of the sequence must say so: it is not comparable with a full run
+    coverage = row['n_poses'] / max(row.get('frames') or row['n_poses'], 1)
+    return text if coverage >= 0.9 else f'{text} ({coverage:.0%} of frames)'
 
 
 def tables(suite, rows):
@@ -167,26 +174,30 @@ def plot(suite, tracks, path, kind):
     cols = min(n, 3)
     fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(5 * cols, 4.2 * (
         (n + cols - 1) // cols)), dpi=100, squeeze=False)
+    colours = plt.get_cmap('tab10')
     for ax, spec in zip(axes.flat, suite.sequences, strict=False):
         ax.set_title(f'{spec.name} ({spec.condition})')
         ax.grid(True, lw=0.3)
-        drawn = False
-        for configuration in suite.configurations:
-            track = tracks.get((spec.name, configuration.name))
-            if track is None:
-                continue
+        runs = [(i, c.name, tracks.get((spec.name, c.name)))
+                for i, c in enumerate(suite.configurations)]
+        runs = [(i, name, track) for i, name, track in runs if track is not None]
+        if kind == 'top' and runs:
+            # the reference of the most complete run: a partial run has a partial reference
+            ref = max((track['ref'] for _, _, track in runs), key=len)
+            a, b = top_view_axes(ref)
+            ax.plot(ref[:, a], ref[:, b], 'k--', lw=1.2, label='ground truth')
+            ax.set_aspect('equal', adjustable='datalim')
+        for i, name, track in runs:
+            # one colour per configuration in every panel
             if kind == 'top':
-                a, b = top_view_axes(track['ref'])
-                if not drawn:
-                    ax.plot(track['ref'][:, a], track['ref'][:, b], 'k--', lw=1.2,
-                            label='ground truth')
-                ax.plot(track['est'][:, a], track['est'][:, b], lw=1, label=configuration.name)
-                ax.set_aspect('equal', adjustable='datalim')
+                ax.plot(track['est'][:, a], track['est'][:, b], lw=1, color=colours(i % 10),
+                        label=name)
             else:
-                ax.plot(track['distance_m'], track['error_m'], lw=1, label=configuration.name)
+                ax.plot(track['distance_m'], track['error_m'], lw=1, color=colours(i % 10),
+                        label=name)
                 ax.set_xlabel('distance travelled (m)')
                 ax.set_ylabel('position error (m)')
-            drawn = True
+        drawn = bool(runs)
         if drawn:
             ax.legend(fontsize=7, loc='best')
         else:

@@ -100,3 +100,18 @@ def test_bad_suite_files_name_file_and_entry(tmp_path, text, words):
     path.write_text(text)
     with pytest.raises(ConfigError, match=words):
         load_suite(path)
+
+
+def test_partial_and_empty_runs_are_marked_not_compared():
+    from brightvo_core.evaluation.suite import Configuration, SequenceSpec, Suite
+    from brightvo_core.evaluation.suite_report import tables
+
+    suite = Suite('s', (SequenceSpec('day', 'day', 'bag', {'path': 'x'}),),
+                  (Configuration('a'), Configuration('b'), Configuration('c')))
+    rows = [{'sequence': 'day', 'configuration': 'a', 'error': None, 'n_poses': 21,
+             'frames': 600, 'ate_rmse_m': 1.4},
+            {'sequence': 'day', 'configuration': 'b', 'error': None, 'n_poses': None},
+            {'sequence': 'day', 'configuration': 'c', 'error': None, 'n_poses': 590,
+             'frames': 600, 'ate_rmse_m': 0.5}]
+    _, _, body, _ = tables(suite, rows)[0]
+    assert body == [['a', '1.400 (4% of frames)'], ['b', 'no estimate'], ['c', '0.500']]
