@@ -193,10 +193,12 @@ def plot(suite, tracks, path, kind):
                 ax.plot(track['est'][:, a], track['est'][:, b], lw=1, color=colours(i % 10),
                         label=name)
             else:
-                ax.plot(track['distance_m'], track['error_m'], lw=1, color=colours(i % 10),
-                        label=name)
+                # log scale: IMU-only drift (tens of metres) would flatten everything else
+                ax.plot(track['distance_m'], np.maximum(track['error_m'], 1e-3), lw=1,
+                        color=colours(i % 10), label=name)
+                ax.set_yscale('log')
                 ax.set_xlabel('distance travelled (m)')
-                ax.set_ylabel('position error (m)')
+                ax.set_ylabel('position error (m, log)')
         drawn = bool(runs)
         if drawn:
             ax.legend(fontsize=7, loc='best')
