@@ -311,19 +311,30 @@ def write_json(path, payload):
     write_text_atomic(path, json.dumps(clean(payload), indent=2, sort_keys=True) + '\n')
 
 
-def plot_run(fused, path, title):
-    """Top view of the estimate (aligned) against the ground truth."""
+def aligned_track(result, self_reference=False):
+    """
+    Return (estimate SE(3)-aligned to the ground truth, matched ground truth, position errors).
+
+    None when the run has under 3 estimates, or no ground truth (unless ``self_reference``:
+    then the estimate is its own reference, for a plot of a bag without ground truth).
+    """
     from brightvo_core.evaluation.alignment import align
     from brightvo_core.evaluation.association import associate
+
+    est, ref = trajectory_of(result.states), ground_truth_trajectory(result.ground_truth)
+    if est is None or len(est) < 3 or (ref is None and not self_reference):
+        return None
+    est_m, ref_m = associate(est, est if ref is None else ref, 10_000_000)
+    aligned, _, _ = align(est_m, ref_m, 'se3')
+    return aligned, ref_m, np.linalg.norm(aligned.positions - ref_m.positions, axis=1)
+
+
+def plot_run(fused, path, title):
+    """Top view of the estimate (aligned) against the ground truth."""
     from brightvo_core.evaluation.plots import plot_top_view
 
-    est, ref = trajectory_of(fused.states), ground_truth_trajectory(fused.ground_truth)
-    if est is None or len(est) < 3:
+    track = aligned_track(fused, self_reference=True)
+    if track is None:
         return False
-    if ref is None:
-        ref = est
-    est_m, ref_m = associate(est, ref, 10_000_000)
-    aligned, _, _ = align(est_m, ref_m, 'se3')
-    errors = np.linalg.norm(aligned.positions - ref_m.positions, axis=1)
-    plot_top_view(aligned, ref_m, errors, path, title)
+    plot_top_view(*track, path, title)
     return True

@@ -44,6 +44,7 @@ from pathlib import Path
 import traceback
 
 from brightvo_core.errors import BrightVOError, ConfigError
+from brightvo_core.fileio import write_text_atomic
 import yaml
 
 SOURCES = ('bag', 'simulate', 'kitti', 'kic4r', 'euroc')
@@ -170,7 +171,7 @@ def prepare_sequence(spec, data_dir, progress=None):
     if bag.exists() and marker.exists() and marker.read_text() == spec.describe():
         return bag
     _materialise(spec, out, bag, progress)
-    marker.write_text(spec.describe())
+    write_text_atomic(marker, spec.describe())
     return bag
 
 

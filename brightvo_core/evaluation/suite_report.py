@@ -31,18 +31,14 @@ import numpy as np
 
 def track_of(result):
     """Aligned estimate and reference positions of one run, for the plots (None without GT)."""
-    from brightvo_core import runner
-    from brightvo_core.evaluation.alignment import align
-    from brightvo_core.evaluation.association import associate
+    from brightvo_core.runner import aligned_track
 
-    est = runner.trajectory_of(result.states)
-    ref = runner.ground_truth_trajectory(result.ground_truth)
-    if est is None or ref is None or len(est) < 3:
+    track = aligned_track(result)
+    if track is None:
         return None
-    est_m, ref_m = associate(est, ref, 10_000_000)
-    aligned, _, _ = align(est_m, ref_m, 'se3')
-    return {'est': aligned.positions, 'ref': ref_m.positions, 'distance_m': ref_m.distances_m,
-            'error_m': np.linalg.norm(aligned.positions - ref_m.positions, axis=1)}
+    aligned, ref, errors = track
+    return {'est': aligned.positions, 'ref': ref.positions, 'distance_m': ref.distances_m,
+            'error_m': errors}
 
 
 def _number(value, digits=2):
