@@ -15,18 +15,22 @@
 """
 Rendering speed of the simulator at KITTI size (1241 x 376), per lighting condition.
 
-Prints the median and p90 time per rendered frame over 30 frames of a drive and the frame
-rate it gives (goal: at least 10 frames/s on 2 cores). Run from the project root:
+Prints, per condition, the median and p90 time to render one image (one thread) over 30
+frames of a drive and the frame rate it gives (goal: at least 10 frames/s on 2 cores), then
+the frame rate of the whole ``simulate`` job (stereo pairs rendered on two threads, PNGs and
+the bag written) over a short drive. Run from the project root:
 
-    .venv/bin/python benchmarks/simulator_speed.py [--scale 1.0] [--frames 30]
+    .venv/bin/python benchmarks/simulator_speed.py [--scale 1.0] [--frames 30] [--seconds 5]
 """
 
 import argparse
+from pathlib import Path
+import tempfile
 import time
 
 from brightvo_core.datasets.simulator.motion import car_drive
 from brightvo_core.datasets.simulator.render import CONDITIONS, Renderer
-from brightvo_core.datasets.simulator.sequence import SimulationSpec, T_BODY_CAM
+from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec, T_BODY_CAM
 from brightvo_core.datasets.simulator.world import build_world
 import numpy as np
 
@@ -35,6 +39,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--scale', type=float, default=1.0)
     parser.add_argument('--frames', type=int, default=30)
+    parser.add_argument('--seconds', type=float, default=5.0,
+                        help='drive length for the whole-job rate (0: skip it)')
     args = parser.parse_args()
     motion = car_drive(60.0, seed=1)
     start = time.perf_counter()
@@ -52,6 +58,20 @@ def main():
             ms.append((time.perf_counter() - t0) * 1e3)
         print(f'{name:>9} {intrinsics.width}x{intrinsics.height}: median {np.median(ms):6.1f} '
               f'ms, p90 {np.percentile(ms, 90):6.1f} ms -> {1e3 / np.median(ms):5.1f} frames/s')
+    if args.seconds > 0:
+        whole_job(args.scale, args.seconds)
+
+
+def whole_job(scale, seconds):
+    """Frames per second of `brightvo simulate` (stereo, written out) per condition."""
+    for name in CONDITIONS:
+        spec = SimulationSpec(name, duration_s=seconds, seed=1, scale=scale)
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            summary = simulate(spec, Path(tmp) / 'out')
+            elapsed = time.perf_counter() - start
+        print(f'{name:>9} simulate {seconds:g} s, stereo: {summary["frames"] / elapsed:5.1f} '
+              f'frames/s ({2 * summary["frames"] / elapsed:5.1f} images/s) in {elapsed:.1f} s')
 
 
 if __name__ == '__main__':

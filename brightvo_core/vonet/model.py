@@ -253,11 +253,19 @@ class BrightVONet(nn.Module):
         self.register_buffer('pixel_std', torch.tensor(config.pixel_std).view(1, 3, 1, 1))
         self.register_buffer('target_mean', torch.zeros(6))
         self.register_buffer('target_std', torch.ones(6))
+        # per-axis factor on the predicted variances, fitted on held-out data after training
+        # (``calibrate_variances``): NLL training alone leaves a network over-confident on
+        # drives it has not seen, and the smoother believes whatever variance it is given
+        self.register_buffer('variance_scale', torch.ones(6))
 
     def set_target_statistics(self, mean, std):
         """Store the training set's target mean / std (they travel in the checkpoint)."""
         self.target_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.target_std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-6))
+
+    def calibrate_variances(self, scale):
+        """Store the per-axis variance factor (held-out mean of error^2 / variance)."""
+        self.variance_scale.copy_(torch.as_tensor(scale, dtype=torch.float32).clamp(1e-6, 1e6))
 
     def encode(self, previous, current, brightness=True):
         """Return the encoder tokens of a pair; ``brightness=False`` takes the plain ViT path."""
@@ -290,5 +298,5 @@ class BrightVONet(nn.Module):
     def denormalise(self, mean, log_var):
         """Normalised outputs -> (pose [t, rotvec] in m / rad, variances in m^2 / rad^2)."""
         pose = mean.float() * self.target_std + self.target_mean
-        variance = torch.exp(log_var.float()) * self.target_std ** 2
+        variance = torch.exp(log_var.float()) * self.target_std ** 2 * self.variance_scale
         return pose, variance

@@ -17,8 +17,10 @@
 
 Per epoch: train (Gaussian NLL with the predicted log-variance, AdamW, cosine schedule with
 warm-up, gradient clipping, bf16 autocast on CUDA), validate on whole held-out sequences
-(loss, and t_rel / r_rel / ATE of the chained predictions), then write OUT/last.pt (resume
-state), OUT/best.safetensors (best validation loss) and OUT/metrics.csv. Launched under
+(loss, and t_rel / r_rel / ATE of the chained predictions), calibrate the predicted
+variances on them (per axis, so that error^2 / variance averages 1 on data the network has
+not seen), then write OUT/last.pt (resume state), OUT/best.safetensors (best validation
+loss) and OUT/metrics.csv. Launched under
 ``torchrun`` it trains with DistributedDataParallel (NCCL on GPUs, gloo on CPUs); rank 0
 alone validates and writes.
 """
@@ -48,7 +50,7 @@ import torch.distributed as dist
 
 LOG = logging.getLogger(__name__)
 METRICS_COLUMNS = ('epoch', 'step', 'lr', 'train_loss', 'val_loss', 'val_t_rel_pct',
-                   'val_r_rel_deg_per_100m', 'val_ate_m')
+                   'val_r_rel_deg_per_100m', 'val_ate_m', 'val_nees_raw')
 
 
 @dataclass(frozen=True)
@@ -255,15 +257,18 @@ def _train_epoch(net, loader, optimizer, scheduler, config, device, steps, label
 @torch.no_grad()
 def sequence_figures(model, seq, rotation_weight=TrainConfig.rotation_weight, device='cpu'):
     """
-    Return the validation figures of one sequence (loss, t_rel, r_rel, ATE, pairs).
+    Return the validation figures of one sequence (loss, t_rel, r_rel, ATE, NEES, pairs).
 
     The network's relative poses are chained from the first ground-truth frame (no IMU, no
     smoother): what the front end alone is worth. Loss is the plain Gaussian NLL per pair;
-    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment.
+    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment. ``error_ratio`` is the
+    per-axis mean of error^2 / predicted variance before calibration (what
+    ``calibrate_variances`` takes), ``nees`` the mean over pairs of the 6-dof normalised
+    error with the model's calibrated variances (6 when they are right).
     """
     was_training = model.training
     model.eval()
-    loss, poses = 0.0, [np.eye(4)]
+    loss, poses, ratio = 0.0, [np.eye(4)], np.zeros(6)
     device = torch.device(device)
     for start in range(0, len(seq), 32):
         idx = range(start, min(start + 32, len(seq)))
@@ -272,28 +277,39 @@ def sequence_figures(model, seq, rotation_weight=TrainConfig.rotation_weight, de
         target = torch.as_tensor(seq.targets[list(idx)], dtype=torch.float32, device=device)
         with _autocast(device):
             mean, log_var = model(prev, cur)
+        mean, log_var = mean.float(), log_var.float()
         norm = (target - model.target_mean) / model.target_std
-        loss += gaussian_nll(mean.float(), log_var.float(), norm,
-                             rotation_weight).item() * len(idx)
+        loss += gaussian_nll(mean, log_var, norm, rotation_weight).item() * len(idx)
+        ratio += ((mean - norm) ** 2 * torch.exp(-log_var)).sum(dim=0).cpu().numpy()
         pose, _ = model.denormalise(mean, log_var)
         for p in pose.cpu().numpy().astype(np.float64):
             poses.append(poses[-1] @ make_transform(so3_exp(p[3:]), p[:3]))
     model.train(was_training)
     summary = evaluate(Trajectory(np.array(poses), seq.stamps_ns),
                        Trajectory(seq.poses, seq.stamps_ns))
+    ratio = ratio / len(seq)
     return {'loss': loss / len(seq), 't_rel_pct': summary['kitti_t_rel_pct'],
             'r_rel_deg_per_100m': summary['kitti_r_rel_deg_per_100m'],
-            'ate_m': summary['ate_rmse_m'], 'pairs': len(seq)}
+            'ate_m': summary['ate_rmse_m'], 'error_ratio': ratio,
+            'nees': float(np.sum(ratio / model.variance_scale.cpu().numpy())), 'pairs': len(seq)}
 
 
 def _validate(model, sequences, config, device):
-    """Loss over every pair of the held-out sequences and KITTI figures of their chained poses."""
+    """
+    Score the held-out sequences and calibrate the model's variances on them.
+
+    Loss over every pair, KITTI figures of the chained poses, and the per-axis variance
+    factor that makes error^2 / variance average 1 over all held-out pairs.
+    """
     row = dict.fromkeys(METRICS_COLUMNS, math.nan)
     if not sequences:
         return row
     figures = [sequence_figures(model, seq, config.rotation_weight, device) for seq in sequences]
     pairs = sum(f['pairs'] for f in figures)
+    ratio = sum(f['error_ratio'] * f['pairs'] for f in figures) / pairs
+    model.calibrate_variances(ratio)
     row.update(val_loss=sum(f['loss'] * f['pairs'] for f in figures) / pairs,
+               val_nees_raw=float(ratio.sum()), variance_scale=model.variance_scale.tolist(),
                val_t_rel_pct=_mean([f['t_rel_pct'] for f in figures]),
                val_r_rel_deg_per_100m=_mean([f['r_rel_deg_per_100m'] for f in figures]),
                val_ate_m=_mean([f['ate_m'] for f in figures]))
@@ -308,7 +324,8 @@ def _mean(values):
 def _info(train_specs, val_specs, config, row):
     return {'train': list(map(str, train_specs)), 'val': list(map(str, val_specs)),
             'train_config': dataclasses.asdict(config), 'epoch': row['epoch'],
-            'validation': {k: row[k] for k in METRICS_COLUMNS if k.startswith('val')}}
+            'validation': {k: row[k] for k in METRICS_COLUMNS if k.startswith('val')},
+            'variance_scale': row.get('variance_scale')}
 
 
 def _save_state(path, model, optimizer, scheduler, epoch, best, rows):

@@ -31,6 +31,7 @@ import numpy as np
 _AZIMUTH_BINS = 2048  # 0.04 deg per bin at KITTI's field of view: half a pixel
 _FAR_M = 400.0
 _LAMP_RANGE_M = 70.0
+_LIGHT_STEP = 4  # artificial light: one sample per 4 x 4 pixels
 _GAMMA_STEPS = 16
 _GAMMA_TABLE = np.clip(255.0 * np.power(np.arange(256 * _GAMMA_STEPS) / (255.0 * _GAMMA_STEPS),
                                         1 / 2.2) + 0.5, 0, 255).astype(np.uint8)
@@ -70,19 +71,26 @@ _SUN_DIR = np.array([0.4, 0.3, 0.87]) / np.linalg.norm([0.4, 0.3, 0.87])
 
 
 class Renderer:
-    """Renders mono8 frames of a World for one camera (intrinsics fixed)."""
+    """
+    Renders mono8 frames of a World for one camera (intrinsics fixed).
+
+    ``render`` keeps no state between calls (its noise comes from the seed and the frame's
+    ``noise_key``), so frames render in any order, on several threads, with the same result.
+    """
 
     def __init__(self, world, intrinsics, lighting, seed=0):
         self.world = world
         self.lighting = lighting
         self.width, self.height = intrinsics.width, intrinsics.height
-        self.rng = np.random.default_rng(seed)
-        u, v = np.meshgrid(np.arange(self.width, dtype=np.float32) + 0.5,
-                           np.arange(self.height, dtype=np.float32) + 0.5)
-        # camera-frame rays (optical: z forward, x right, y down), unnormalised
-        self._rays_cam = np.stack([(u - intrinsics.cx) / intrinsics.fx,
-                                   (v - intrinsics.cy) / intrinsics.fy,
-                                   np.ones_like(u)], axis=-1).reshape(-1, 3)
+        self.seed = seed
+        # camera rays (optical: z forward, x right, y down; z = 1) are separable: x depends on
+        # the column only, y on the row only, so a world ray is a sum of a row and a column
+        # term (``_world_rays``), and |ray| does not change with the camera's rotation
+        self._ray_x = ((np.arange(self.width) + 0.5 - intrinsics.cx) / intrinsics.fx).astype(
+            np.float32)
+        self._ray_y = ((np.arange(self.height) + 0.5 - intrinsics.cy) / intrinsics.fy).astype(
+            np.float32)
+        self._ray_norm2 = self._ray_y[:, None] ** 2 + self._ray_x[None, :] ** 2 + 1.0
         self._K = intrinsics.K
         f = world.facades
         seg = f.end - f.start
@@ -90,65 +98,79 @@ class Renderer:
         normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1)
         normal /= np.maximum(self._seg_len[:, None], 1e-9)
         self._facade_sun = (0.55 + 0.45 * np.abs(normal @ _SUN_DIR[:2])).astype(np.float32)
-        self._rain_layer = None
 
-    def render(self, T_world_cam, T_world_body, speed_m_s):
-        """One frame as uint8 (H, W)."""
+    def render(self, T_world_cam, T_world_body, speed_m_s, noise_key=()):
+        """
+        One frame as uint8 (H, W).
+
+        ``noise_key`` (non-negative ints, e.g. frame index and camera) picks the frame's sensor
+        noise and rain: the same key and seed give the same image.
+        """
+        rng = np.random.default_rng([self.seed, *noise_key])
         R, o = T_world_cam[:3, :3].astype(np.float32), T_world_cam[:3, 3].astype(np.float32)
-        d = self._rays_cam @ R.T  # world ray directions, (N, 3), float32
-        albedo, hit, kind, shade = self._cast(o, d)
-        radiance = self._light(albedo, hit, kind, shade, d, o, T_world_body)
-        image = radiance.reshape(self.height, self.width)
+        d = self._world_rays(R)
+        albedo, t_hit, kind, shade = self._cast(o, d)
+        image = self._light(albedo, t_hit, kind, shade, d, o, R, T_world_body, T_world_cam)
         image = self._lamp_glow(image, T_world_cam)
         if self.lighting.rain:
-            image = self._rain(image)
-        return self._sensor(image, speed_m_s)
+            image = self._rain(image, rng)
+        return self._sensor(image, speed_m_s, rng)
+
+    def _world_rays(self, R, rows=slice(None), cols=slice(None)):
+        """World directions of the pixels' rays (unnormalised) as three (h, w) arrays."""
+        x, y = self._ray_x[cols], self._ray_y[rows]
+        return tuple((R[i, 0] * x)[None, :] + (R[i, 1] * y + R[i, 2])[:, None] for i in range(3))
 
     # --- geometry -------------------------------------------------------------------------
     def _cast(self, o, d):
-        n = len(d)
-        albedo = np.zeros(n, np.float32)
-        kind = np.zeros(n, np.uint8)  # 0 sky, 1 ground, 2 facade
-        t_hit = np.full(n, np.inf, np.float32)
-        down = d[:, 2] < -1e-6
-        t_ground = np.where(down, -o[2] / np.where(down, d[:, 2], -1.0), np.inf)
+        """
+        Return per pixel: albedo, ray parameter t of the hit, kind and sun shading.
+
+        Kind is 0 for sky (t = 0), 1 for ground, 2 for a facade; the shading is the facade's
+        orientation to the sun (1 elsewhere).
+        """
+        dx, dy, dz = d
+        down = dz < -1e-6
+        t_ground = np.where(down, -o[2] / np.where(down, dz, -1.0), np.inf)
         t_ground = np.where(t_ground < _FAR_M, t_ground, np.inf).astype(np.float32)
-        t_wall, u_wall, z_wall, index = self._facade_hits(o, d)
-        wall = np.isfinite(t_wall) & (t_wall < t_ground)
+        facade = self._facade_hits(o, d)
+        t_wall = facade[0] if facade is not None else np.full_like(t_ground, np.inf)
+        wall = t_wall < t_ground
         ground = np.isfinite(t_ground) & ~wall
-        t_hit[ground], t_hit[wall] = t_ground[ground], t_wall[wall]
-        kind[ground], kind[wall] = 1, 2
-        hit = o + d * np.where(np.isfinite(t_hit), t_hit, 0.0)[:, None]
-        albedo[ground] = self._lookup_ground(hit[ground, 0], hit[ground, 1])
-        shade = np.ones(n, np.float32)
-        if wall.any():
-            f = self.world.facades
-            albedo[wall] = self._lookup_facade(u_wall[wall], z_wall[wall]) * f.albedo[
-                index[wall]]
-            shade[wall] = self._facade_sun[index[wall]]
-        sky = kind == 0
-        elevation = d[sky, 2] / np.linalg.norm(d[sky], axis=1)
-        albedo[sky] = 0.9 - 0.4 * np.clip(elevation, 0, 1)
-        return albedo, hit, kind, shade
+        kind = np.where(wall, np.uint8(2), ground.astype(np.uint8))
+        t_hit = np.where(wall, t_wall, np.where(ground, t_ground, 0.0)).astype(np.float32)
+        # textures are looked up for every pixel (a whole-image remap costs less than
+        # gathering the pixels of each kind first) and the kind picks one
+        road = self._lookup_ground(o[0] + dx * t_hit, o[1] + dy * t_hit)
+        sky = 0.9 - 0.4 * np.clip(dz / np.sqrt(self._ray_norm2), 0.0, 1.0)
+        albedo = np.where(ground, road, sky)
+        shade = np.ones_like(t_hit)
+        if facade is not None:
+            _, u, z, segment = facade
+            texture = self._lookup_facade(np.where(wall, u, 0.0), np.where(wall, z, 0.0))
+            albedo = np.where(wall, texture * self.world.facades.albedo[segment], albedo)
+            shade = np.where(wall, self._facade_sun[segment], shade)
+        return albedo.astype(np.float32), t_hit, kind, shade.astype(np.float32)
 
     def _facade_hits(self, o, d):
         """Nearest facade along each ray: (t, u along facade, height on it, segment index)."""
-        n = len(d)
-        azimuth = np.arctan2(d[:, 1], d[:, 0])
+        dx, dy, dz = d
+        azimuth = np.arctan2(dy, dx)
         lo, hi = float(azimuth.min()), float(azimuth.max())
         if hi - lo > np.pi:  # the field of view straddles +-pi: work in [0, 2 pi)
             azimuth = np.mod(azimuth, 2 * np.pi)
             lo, hi = float(azimuth.min()), float(azimuth.max())
         idx = self._visible_segments(o, lo, hi)
         if len(idx) == 0:
-            return np.full(n, np.inf, np.float32), None, None, None
+            return None
         s_bin, u_bin, height_bin, seg_bin = self._azimuth_table(o, lo, hi, idx)
         # per pixel: only look-ups in the azimuth table, then the ray's slope decides
         k = ((azimuth - lo) * ((_AZIMUTH_BINS - 1) / max(hi - lo, 1e-12)) + 0.5).astype(np.int32)
         np.clip(k, 0, _AZIMUTH_BINS - 1, out=k)
-        t = s_bin[k] / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
-        z = o[2] + t * d[:, 2]
-        t[(z < 0) | (z > height_bin[k])] = np.inf
+        horizontal = np.sqrt(np.maximum(self._ray_norm2 - dz * dz, 1e-18))
+        t = s_bin[k] / horizontal
+        z = o[2] + t * dz
+        t = np.where((z < 0) | (z > height_bin[k]), np.inf, t)
         return t, u_bin[k], z, seg_bin[k]
 
     def _azimuth_table(self, o, lo, hi, idx):
@@ -194,46 +216,49 @@ class Renderer:
         world = self.world
         col = ((x - world.ground_origin_xy[0]) / GROUND_RES_M).astype(np.float32)
         row = ((y - world.ground_origin_xy[1]) / GROUND_RES_M).astype(np.float32)
-        return _remap_points(world.ground, col, row, cv2.BORDER_REFLECT)
+        return cv2.remap(world.ground, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
 
     def _lookup_facade(self, u, z):
         texture, texel = self.world.facade_texture, self.world.facade_texel_m
         h, w = texture.shape
-        col = np.mod(u / texel, w).astype(np.float32)
-        row = (h - 1 - np.mod(z / texel, h)).astype(np.float32)
-        return _remap_points(texture, col, row, cv2.BORDER_WRAP)
+        # wrapped into the texture here (remap's fixed-point maps overflow far out), by floor:
+        # np.mod costs 5x more
+        col, row = (u * (1.0 / texel)).astype(np.float32), (z * (1.0 / texel)).astype(np.float32)
+        col -= w * np.floor(col * (1.0 / w))
+        row = (h - 1) - (row - h * np.floor(row * (1.0 / h)))
+        return cv2.remap(texture, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
 
     # --- light ----------------------------------------------------------------------------
-    def _light(self, albedo, hit, kind, shade, d, o, T_world_body):
+    def _light(self, albedo, t_hit, kind, shade, d, o, R, T_world_body, T_world_cam):
         """
         Shade the hits: radiance = albedo x irradiance.
 
-        Artificial light varies slowly across the image, so it is computed on every second
-        pixel and interpolated; textures stay at full resolution.
+        Artificial light varies slowly across the image, so it is computed on every
+        ``_LIGHT_STEP``-th pixel of every ``_LIGHT_STEP``-th row and interpolated; textures stay
+        at full resolution.
         """
         L = self.lighting
         lit = kind > 0
-        irradiance = np.where(kind == 0, L.sky, 0.15 * L.sky
-                              + L.sun * np.where(kind == 1, 1.0, shade)).astype(np.float32)
-        artificial = None
+        irradiance = np.where(lit, 0.15 * L.sky + L.sun * shade, L.sky).astype(np.float32)
         if L.headlights > 0 or L.street_lights > 0:
-            h, w = self.height, self.width
-            coarse_hit = hit.reshape(h, w, 3)[::2, ::2].reshape(-1, 3)
-            coarse_lit = lit.reshape(h, w)[::2, ::2].reshape(-1)
-            light = np.zeros(len(coarse_hit), np.float32)
+            grid = slice(_LIGHT_STEP // 2, None, _LIGHT_STEP)
+            t = t_hit[grid, grid]
+            points = np.stack([o[i] + ray * t for i, ray in enumerate(
+                self._world_rays(R, grid, grid))], axis=-1).reshape(-1, 3)
+            light = np.zeros(len(points), np.float32)
             if L.headlights > 0:
-                light += L.headlights * self._headlights(coarse_hit, T_world_body)
+                light += L.headlights * self._headlights(points, T_world_body)
             if L.street_lights > 0 and len(self.world.lights_xyz):
-                light += L.street_lights * self._street_lights(coarse_hit, o)
-            light *= coarse_lit
-            artificial = cv2.resize(light.reshape((h + 1) // 2, (w + 1) // 2), (w, h),
-                                    interpolation=cv2.INTER_LINEAR).reshape(-1)
-            irradiance = irradiance + artificial * lit
+                light += L.street_lights * self._street_lights(points, o)
+            light = light.reshape(t.shape) * lit[grid, grid]
+            artificial = cv2.resize(light, (self.width, self.height),
+                                    interpolation=cv2.INTER_LINEAR)
+            irradiance += artificial * lit
         radiance = albedo * irradiance
-        if L.wet:
+        if L.wet:  # wet asphalt is darker, and shiny
             ground = kind == 1
-            radiance[ground] *= 0.6  # wet asphalt is darker, and shiny:
-            radiance += L.street_lights * self._glints(d, o, ground)
+            radiance *= np.where(ground, np.float32(0.6), np.float32(1.0))
+            radiance += L.street_lights * self._glints(d, o, ground, T_world_cam)
         return radiance
 
     def _headlights(self, points, T_world_body):
@@ -262,23 +287,46 @@ class Renderer:
             street += 40.0 / (np.einsum('ij,ij->i', rel, rel) + 1.0)
         return street
 
-    def _glints(self, d, o, ground):
-        """Wet road: each lamp's mirror image below the ground shows as a glint."""
-        glint = np.zeros(len(d), np.float32)
-        rays = d[ground]
-        azimuth = np.arctan2(rays[:, 1], rays[:, 0])
-        elevation = np.arctan2(rays[:, 2], np.hypot(rays[:, 0], rays[:, 1]))
-        streaks = np.zeros(len(rays), np.float32)
+    def _glints(self, d, o, ground, T_world_cam):
+        """
+        Wet road: each lamp's mirror image below the ground shows as a glint.
+
+        A streak is narrow in azimuth, so each is evaluated only in the image box around the
+        mirror image's projection that can hold it.
+        """
+        glint = np.zeros(ground.shape, np.float32)
+        T_cam_world = np.linalg.inv(T_world_cam)
+        K = self._K
         for lamp in self._near_lamps(o):
-            mirror = np.array([lamp[0], lamp[1], -lamp[2]]) - o
-            d_az = np.mod(azimuth - np.float32(np.arctan2(mirror[1], mirror[0])) + np.pi,
+            mirror = np.array([lamp[0], lamp[1], -lamp[2]])
+            x, y, z = T_cam_world[:3, :3] @ mirror + T_cam_world[:3, 3]
+            if z < 0.5:  # behind the camera: its streak is out of view
+                continue
+            box = self._glint_box(K[0, 0] * x / z + K[0, 2], K[1, 1] * y / z + K[1, 2])
+            if box is None:
+                continue
+            bx, by, bz = (ray[box] for ray in d)
+            rel = (mirror - o).astype(np.float32)
+            d_az = np.mod(np.arctan2(by, bx) - np.arctan2(rel[1], rel[0]) + np.pi,
                           2 * np.pi) - np.pi
-            near = np.abs(d_az) < 0.03  # the streak is narrow: only its pixels need the rest
-            d_el = elevation[near] - np.float32(np.arctan2(mirror[2], np.hypot(*mirror[:2])))
+            d_el = (np.arctan2(bz, np.hypot(bx, by))
+                    - np.arctan2(rel[2], np.hypot(rel[0], rel[1])))
             # rough water: narrow across, long along the line of sight (the familiar streak)
-            streaks[near] += 2.0 * np.exp(-(d_az[near] / 0.006) ** 2 - (d_el / 0.06) ** 2)
-        glint[ground] = streaks
+            streak = 2.0 * np.exp(-(d_az / 0.006) ** 2 - (d_el / 0.06) ** 2)
+            glint[box] += np.where(ground[box] & (np.abs(d_az) < 0.03), streak, 0.0)
         return glint
+
+    def _glint_box(self, u, v):
+        """Pixel box holding a streak centred on (u, v): +-0.03 rad across, +-0.2 rad along."""
+        fx, fy, cx = self._K[0, 0], self._K[1, 1], self._K[0, 2]
+        # off-axis, an angle spans more pixels (1 / cos^2 of the pixel's angle)
+        half_w = 0.03 * fx * 1.2 * (1.0 + ((u - cx) / fx) ** 2) + 3
+        half_h = 0.2 * fy * 1.4 + 3
+        c0, c1 = max(0, int(u - half_w)), min(self.width, int(u + half_w) + 1)
+        r0, r1 = max(0, int(v - half_h)), min(self.height, int(v + half_h) + 1)
+        if c0 >= c1 or r0 >= r1:
+            return None
+        return slice(r0, r1), slice(c0, c1)
 
     def _lamp_glow(self, image, T_world_cam):
         """Draw the lamps themselves, with their halo, where the camera sees them."""
@@ -297,43 +345,29 @@ class Renderer:
                                cv2.LINE_AA)
         return image + cv2.GaussianBlur(glow, (0, 0), 3.0)
 
-    def _rain(self, image):
-        if self._rain_layer is None or self.rng.random() < 0.5:
-            layer = np.zeros_like(image)
-            for _ in range(400):
-                x, y = self.rng.integers(0, self.width), self.rng.integers(0, self.height)
-                length = int(self.rng.integers(8, 25))
-                cv2.line(layer, (int(x), int(y)), (int(x + length * 0.25), int(y + length)),
-                         0.08, 1, cv2.LINE_AA)
-            self._rain_layer = cv2.GaussianBlur(layer, (0, 0), 0.8)
+    def _rain(self, image, rng):
+        layer = np.zeros_like(image)
+        for _ in range(400):
+            x, y = rng.integers(0, self.width), rng.integers(0, self.height)
+            length = int(rng.integers(8, 25))
+            cv2.line(layer, (int(x), int(y)), (int(x + length * 0.25), int(y + length)),
+                     0.08, 1, cv2.LINE_AA)
         haze = 0.02 + 0.9 * image
-        return haze + self._rain_layer
+        return haze + cv2.GaussianBlur(layer, (0, 0), 0.8)
 
     # --- sensor ---------------------------------------------------------------------------
-    def _sensor(self, image, speed_m_s):
+    def _sensor(self, image, speed_m_s, rng):
         L = self.lighting
         signal = image * L.exposure * 200.0  # linear counts before gamma
         blur = L.blur_m * speed_m_s
         if blur > 0.02:  # forward motion: a zoom blur, blending slightly rescaled copies
             signal = _zoom_blur(signal, scale=min(0.04, blur / 10.0))
-        noise = self.rng.standard_normal(signal.shape, dtype=np.float32)
+        noise = rng.standard_normal(signal.shape, dtype=np.float32)
         noisy = signal + noise * np.sqrt(L.read_noise ** 2
                                          + L.shot_noise * np.maximum(signal, 0.0))
         # gamma through a 1/16-count table: the same 8-bit result as the power law, cheaper
         index = np.clip(noisy * _GAMMA_STEPS, 0, len(_GAMMA_TABLE) - 1).astype(np.int32)
         return _GAMMA_TABLE[index]
-
-
-def _remap_points(texture, col, row, border):
-    """Bilinear texture lookups at N points (OpenCV maps must be under 32767 wide)."""
-    n = len(col)
-    if n == 0:
-        return np.zeros(0, np.float32)
-    width = 4096
-    pad = (-n) % width
-    maps = [np.pad(m, (0, pad)).reshape(-1, width) for m in (col, row)]
-    return cv2.remap(texture, maps[0], maps[1], cv2.INTER_LINEAR,
-                     borderMode=border).reshape(-1)[:n]
 
 
 def _zoom_blur(image, scale, steps=3):

@@ -28,6 +28,8 @@ Output folder (the KiC4R layout, see docs/datasets.md)::
 The whole folder is written under a temporary name and appears complete or not at all.
 """
 
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 import dataclasses
 from dataclasses import asdict, dataclass
 import json
@@ -183,36 +185,59 @@ def _write_image(bag, spec, topic, frame):
         bag.write(topic, frame.t_ns, bag.encoder.image(frame))
 
 
+def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
+    """
+    Yield (t_ns, T_world_body, velocity, left image, right image or None) per frame, in order.
+
+    The renderer keeps no state between frames, so images render on two threads, the next
+    frame's while this one is being written (numpy and OpenCV release the GIL in their loops).
+    """
+    cameras = [T_BODY_CAM, T_BODY_CAM_RIGHT] if spec.stereo else [T_BODY_CAM]
+
+    def start(pool, i):
+        t_ns = START_NS + i * frame_dt_ns
+        truth = motion.sample([(t_ns - START_NS) / 1e9])
+        T_world_body, velocity = truth.T_world_body[0], truth.velocity_world_m_s[0]
+        speed = float(np.linalg.norm(velocity))
+        images = [pool.submit(renderer.render, T_world_body @ T_body_cam, T_world_body, speed,
+                              (i, camera)) for camera, T_body_cam in enumerate(cameras)]
+        return t_ns, T_world_body, velocity, images
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pending = deque(start(pool, i) for i in range(min(2, n_frames)))
+        for i in range(len(pending), n_frames + len(pending)):
+            t_ns, T_world_body, velocity, images = pending.popleft()
+            if i < n_frames:
+                pending.append(start(pool, i))
+            images = [job.result() for job in images]
+            yield t_ns, T_world_body, velocity, images[0], images[1] if spec.stereo else None
+
+
 def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_dt_ns,
                   progress):
     enc = bag.encoder
     times, poses, mean_levels = [], [], []
     imu_next = 0
     T_cam0_world = None
-    for i in range(n_frames):
-        t_ns = START_NS + i * frame_dt_ns
+    frames = _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns)
+    for i, (t_ns, T_world_body, velocity, image, right) in enumerate(frames):
         while imu_next < len(imu) and imu[imu_next].t_ns <= t_ns:
             sample = imu[imu_next]
             bag.write(TOPICS['imu'], sample.t_ns, enc.imu(sample))
             imu_next += 1
-        truth = motion.sample([(t_ns - START_NS) / 1e9])
-        T_world_body = truth.T_world_body[0]
-        T_world_cam = T_world_body @ T_BODY_CAM
-        speed = float(np.linalg.norm(truth.velocity_world_m_s[0]))
-        image = renderer.render(T_world_cam, T_world_body, speed)
         cv2.imwrite(str(seq / 'image_0' / f'{i:06d}.png'), image)
         left = ImageFrame(t_ns, image, 'mono8', KITTI_INTRINSICS.frame_id)
         _write_image(bag, spec, TOPICS['image'], left)
         bag.write(TOPICS['camera_info'], t_ns, enc.camera_info(t_ns, spec.intrinsics))
-        if spec.stereo:
-            right = renderer.render(T_world_body @ T_BODY_CAM_RIGHT, T_world_body, speed)
+        if right is not None:
             cv2.imwrite(str(seq / 'image_1' / f'{i:06d}.png'), right)
             _write_image(bag, spec, TOPICS['right_image'],
                          ImageFrame(t_ns, right, 'mono8', 'camera_right_optical'))
             bag.write(TOPICS['right_camera_info'], t_ns,
                       enc.camera_info(t_ns, _right_intrinsics(spec.intrinsics)))
         bag.write(TOPICS['ground_truth'], t_ns, enc.odometry_sample(OdometrySample(
-            t_ns, T_world_body, truth.velocity_world_m_s[0], 'world', 'base_link')))
+            t_ns, T_world_body, velocity, 'world', 'base_link')))
+        T_world_cam = T_world_body @ T_BODY_CAM
         T_cam0_world = T_cam0_world if T_cam0_world is not None else invert_transform(
             T_world_cam)
         poses.append(T_cam0_world @ T_world_cam)

@@ -19,7 +19,13 @@ import json
 from brightvo_core.datasets.rosbag import BagReader
 from brightvo_core.datasets.simulator.motion import car_drive
 from brightvo_core.datasets.simulator.render import CONDITIONS, Renderer
-from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec, T_BODY_CAM, TOPICS
+from brightvo_core.datasets.simulator.sequence import (
+    simulate,
+    SimulationSpec,
+    T_BODY_CAM,
+    T_BODY_CAM_RIGHT,
+    TOPICS,
+)
 from brightvo_core.datasets.simulator.world import build_world
 from brightvo_core.errors import DatasetError
 from brightvo_core.evaluation.trajectory import read_kitti, read_times
@@ -83,6 +89,24 @@ def test_bag_carries_every_topic_with_the_right_content(sequence):
     assert [g.t_ns for g in gt] == [f.t_ns for f in values[TOPICS['image'] + '/compressed']]
 
 
+def test_written_frames_equal_frames_rendered_one_by_one(sequence):
+    # simulate renders on two threads, two frames ahead; each image must still be the one its
+    # frame index and camera give when rendered alone, in any order
+    out, _ = sequence
+    spec = SimulationSpec('night', duration_s=3.0, seed=4, scale=0.25)
+    motion = car_drive(spec.duration_s, seed=spec.seed)
+    renderer = Renderer(build_world(motion, spec.seed), spec.intrinsics,
+                        CONDITIONS['night'], seed=spec.seed + 2)
+    for i, camera, T_body_cam in ((29, 1, T_BODY_CAM_RIGHT), (7, 0, T_BODY_CAM)):
+        truth = motion.sample([i / spec.camera_hz])
+        T_world_body = truth.T_world_body[0]
+        alone = renderer.render(T_world_body @ T_body_cam, T_world_body,
+                                float(np.linalg.norm(truth.velocity_world_m_s[0])), (i, camera))
+        written = cv2.imread(str(out / 'sequences' / '00' / f'image_{camera}' / f'{i:06d}.png'),
+                             cv2.IMREAD_UNCHANGED)
+        np.testing.assert_array_equal(written, alone)
+
+
 def test_existing_output_is_refused(sequence):
     out, _ = sequence
     with pytest.raises(DatasetError, match='exists already'):
@@ -111,6 +135,21 @@ def render(scene, condition, seed=0):
 def test_rendering_is_deterministic_for_a_seed(scene):
     np.testing.assert_array_equal(render(scene, 'rain', 3), render(scene, 'rain', 3))
     assert not np.array_equal(render(scene, 'rain', 3), render(scene, 'rain', 4))
+
+
+def test_noise_and_rain_follow_the_noise_key_not_the_call_order(scene):
+    world, intrinsics, T_world_body, speed = scene
+    renderer = Renderer(world, intrinsics, CONDITIONS['rain'], seed=3)
+
+    def frame(key):
+        return renderer.render(T_world_body @ T_BODY_CAM, T_world_body, speed, key)
+
+    first = frame((5, 0))
+    frame((6, 0))
+    np.testing.assert_array_equal(frame((5, 0)), first)
+    other = frame((5, 1)).astype(float)
+    # another key: new noise and rain streaks over the same scene
+    assert 0 < np.abs(other - first).mean() < 0.1 * first.mean()
 
 
 def road_to_sky_ratio(img):

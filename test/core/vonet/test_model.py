@@ -108,6 +108,9 @@ def test_denormalise_applies_the_stored_statistics():
     pose, variance = model.denormalise(torch.ones(1, 6), torch.zeros(1, 6))
     assert torch.allclose(pose, torch.tensor([[0.1, 0.1, 1.5, 1e-3, 0.02, 1e-3]]))
     assert torch.allclose(variance, torch.tensor([[0.01, 0.01, 0.25, 1e-6, 1e-4, 1e-6]]))
+    model.calibrate_variances([4.0, 1, 1, 1, 1, 9.0])
+    _, calibrated = model.denormalise(torch.ones(1, 6), torch.zeros(1, 6))
+    assert torch.allclose(calibrated, torch.tensor([[0.04, 0.01, 0.25, 1e-6, 1e-4, 9e-6]]))
 
 
 @pytest.mark.parametrize('kwargs, words', [

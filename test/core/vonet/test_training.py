@@ -26,7 +26,7 @@ from brightvo_core.errors import BrightVOError, DatasetError
 from brightvo_core.vonet.checkpoint import load_checkpoint
 from brightvo_core.vonet.config import ModelConfig
 from brightvo_core.vonet.data import low_light, PairDataset, parse_sequence, SequencePairs
-from brightvo_core.vonet.training import train, TrainConfig
+from brightvo_core.vonet.training import sequence_figures, train, TrainConfig
 import numpy as np
 import pytest
 import torch
@@ -67,6 +67,13 @@ def test_tiny_model_loss_falls_and_the_best_checkpoint_loads(sequences, tmp_path
     assert torch.allclose(model.target_std[:3], torch.tensor(
         float(np.sqrt(np.mean(std[:3] ** 2)))).expand(3), rtol=1e-5)
     assert model.target_std[3] == model.target_std[5]
+    # variances calibrated on the held-out sequence: there, error^2 / variance averages 1 per
+    # axis, so the 6-dof NEES is 6; the factors travel in the checkpoint
+    assert np.allclose(model.variance_scale.numpy(), info['variance_scale'], rtol=1e-6)
+    assert not torch.allclose(model.variance_scale, torch.ones(6))
+    held_out = sequence_figures(model, SequencePairs.load(sequences[1], 32, 96))
+    assert held_out['nees'] == pytest.approx(6.0, rel=1e-3)
+    assert float(log[-1]['val_nees_raw']) > 0
 
 
 def test_a_run_resumes_where_it_stopped_and_refuses_to_overwrite(sequences, tmp_path):
