@@ -16,7 +16,9 @@
 Validation figures of a network checkpoint, one row per held-out KITTI-layout sequence.
 
 The network's relative poses are chained without IMU or smoother (what the front end alone
-is worth): loss, KITTI t_rel / r_rel and ATE (SE(3)-aligned) per sequence. Run from the root:
+is worth): loss, KITTI t_rel / r_rel, ATE (SE(3)-aligned) and the NEES of the motion over
+20-pair runs with the checkpoint's calibrated variances (6 when they fit) per sequence. Run
+from the root:
 
     .venv/bin/python benchmarks/network_validation.py CHECKPOINT ROOT:SEQ [ROOT:SEQ ...]
 """
@@ -36,12 +38,13 @@ def main():
     model, config, info = load_checkpoint(args.checkpoint)
     print(f'{args.checkpoint}: {config.size} / {config.fusion}, {config.image_height}x'
           f'{config.image_width}, epoch {info.get("epoch", "?")}')
-    print(f'{"sequence":<44} {"loss":>7} {"t_rel %":>8} {"r_rel":>8} {"ATE m":>7}')
+    print(f'{"sequence":<44} {"loss":>7} {"t_rel %":>8} {"r_rel":>8} {"ATE m":>7} '
+          f'{"NEES":>7}')
     for spec in args.sequences:
         seq = SequencePairs.load(spec, config.image_height, config.image_width)
         f = sequence_figures(model, seq)
         print(f'{spec:<44} {f["loss"]:7.3f} {f["t_rel_pct"]:8.2f} '
-              f'{f["r_rel_deg_per_100m"]:8.2f} {f["ate_m"]:7.2f}')
+              f'{f["r_rel_deg_per_100m"]:8.2f} {f["ate_m"]:7.2f} {f["nees"]:7.2f}')
 
 
 if __name__ == '__main__':

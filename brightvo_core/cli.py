@@ -374,6 +374,40 @@ def add_train(sub):
     p.set_defaults(func=cmd_train)
 
 
+def cmd_calibrate(args):
+    from brightvo_core.vonet.training import calibrate_checkpoint, TrainConfig
+    import torch
+
+    config = TrainConfig(calibration_window=args.window)
+    figures = calibrate_checkpoint(args.checkpoint, args.val, args.out, config,
+                                   torch.float16 if args.fp16 else torch.float32)
+    print(f'{"sequence":<40} {"t_rel %":>8} {"r_rel":>8} {"NEES before":>12}')
+    for spec, f in zip(args.val, figures, strict=True):
+        print(f'{spec:<40} {f["t_rel_pct"]:8.2f} {f["r_rel_deg_per_100m"]:8.2f} '
+              f'{f["nees"]:12.2f}')
+    print(f'{args.out}: variances calibrated over runs of {args.window} pairs (NEES now 6 '
+          'on these sequences)')
+    return 0
+
+
+def add_calibrate(sub):
+    from brightvo_core.vonet.training import TrainConfig
+
+    p = sub.add_parser('calibrate', help="fit a checkpoint's variances on held-out sequences",
+                       description='Scale the predicted variances of a network checkpoint so '
+                                   'that, on held-out sequences, the error of the motion '
+                                   'summed over --window consecutive pairs matches them (NEES '
+                                   '6), and write the result as a new checkpoint.')
+    p.add_argument('checkpoint')
+    p.add_argument('--val', nargs='+', required=True, metavar='ROOT:SEQ',
+                   help='held-out sequences (not trained on)')
+    p.add_argument('--out', required=True, help='calibrated checkpoint (.safetensors)')
+    p.add_argument('--window', type=int, default=TrainConfig.calibration_window,
+                   help='pairs per run (default: the smoother lag at 10 Hz)')
+    p.add_argument('--fp16', action='store_true', help='store weights in float16 (half size)')
+    p.set_defaults(func=cmd_calibrate)
+
+
 def cmd_evaluate_suite(args):
     from brightvo_core.evaluation.suite import load_suite, run_suite
 
@@ -396,7 +430,7 @@ def add_evaluate_suite(sub):
 
 
 COMMANDS = (add_evaluate, add_evaluate_suite, add_info, add_simulate, add_run, add_convert,
-            add_bench, add_train)
+            add_bench, add_train, add_calibrate)
 
 
 def build_parser():

@@ -40,7 +40,7 @@ from brightvo_core.evaluation.report import evaluate
 from brightvo_core.evaluation.trajectory import Trajectory
 from brightvo_core.fileio import atomic_output, write_text_atomic
 from brightvo_core.geometry import make_transform, so3_exp
-from brightvo_core.vonet.checkpoint import save_checkpoint
+from brightvo_core.vonet.checkpoint import load_checkpoint, save_checkpoint
 from brightvo_core.vonet.data import PairDataset, SequencePairs
 from brightvo_core.vonet.model import BrightVONet
 from brightvo_core.vonet.weights import load_backbone
@@ -72,11 +72,15 @@ class TrainConfig:
     nll_beta: float = 0.5
     augment: float = 0.5
     max_steps_per_epoch: int = 0
+    # pairs over which the variances are calibrated: the smoother's 2 s lag at 10 Hz. A
+    # network's errors on consecutive pairs are correlated (mostly a bias), so variances that
+    # fit pair by pair are ~window times too small for the motion summed over the lag
+    calibration_window: int = 20
     seed: int = 0
     workers: int = 0
 
     def __post_init__(self):
-        for name in ('epochs', 'batch_size'):
+        for name in ('epochs', 'batch_size', 'calibration_window'):
             if getattr(self, name) < 1:
                 raise BrightVOError(f'{name} must be >= 1, got {getattr(self, name)}')
         if self.lr <= 0 or not 0 <= self.augment <= 1:
@@ -255,20 +259,21 @@ def _train_epoch(net, loader, optimizer, scheduler, config, device, steps, label
 
 
 @torch.no_grad()
-def sequence_figures(model, seq, rotation_weight=TrainConfig.rotation_weight, device='cpu'):
+def sequence_figures(model, seq, config=TrainConfig(), device='cpu'):
     """
     Return the validation figures of one sequence (loss, t_rel, r_rel, ATE, NEES, pairs).
 
     The network's relative poses are chained from the first ground-truth frame (no IMU, no
     smoother): what the front end alone is worth. Loss is the plain Gaussian NLL per pair;
-    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment. ``error_ratio`` is the
-    per-axis mean of error^2 / predicted variance before calibration (what
-    ``calibrate_variances`` takes), ``nees`` the mean over pairs of the 6-dof normalised
-    error with the model's calibrated variances (6 when they are right).
+    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment. ``error_ratio`` is, per
+    axis, the mean over runs of ``config.calibration_window`` consecutive pairs of (summed
+    error)^2 / (summed predicted variance), before calibration: what
+    ``calibrate_variances`` takes. ``nees`` is the same 6-dof figure with the model's
+    calibrated variances (6 when they are right).
     """
     was_training = model.training
     model.eval()
-    loss, poses, ratio = 0.0, [np.eye(4)], np.zeros(6)
+    loss, poses, errors, variances = 0.0, [np.eye(4)], [], []
     device = torch.device(device)
     for start in range(0, len(seq), 32):
         idx = range(start, min(start + 32, len(seq)))
@@ -279,19 +284,64 @@ def sequence_figures(model, seq, rotation_weight=TrainConfig.rotation_weight, de
             mean, log_var = model(prev, cur)
         mean, log_var = mean.float(), log_var.float()
         norm = (target - model.target_mean) / model.target_std
-        loss += gaussian_nll(mean, log_var, norm, rotation_weight).item() * len(idx)
-        ratio += ((mean - norm) ** 2 * torch.exp(-log_var)).sum(dim=0).cpu().numpy()
+        loss += gaussian_nll(mean, log_var, norm, config.rotation_weight).item() * len(idx)
+        errors.append((mean - norm).cpu().numpy())
+        variances.append(torch.exp(log_var).cpu().numpy())
         pose, _ = model.denormalise(mean, log_var)
         for p in pose.cpu().numpy().astype(np.float64):
             poses.append(poses[-1] @ make_transform(so3_exp(p[3:]), p[:3]))
     model.train(was_training)
     summary = evaluate(Trajectory(np.array(poses), seq.stamps_ns),
                        Trajectory(seq.poses, seq.stamps_ns))
-    ratio = ratio / len(seq)
+    ratio, runs = _windowed_error_ratio(np.concatenate(errors), np.concatenate(variances),
+                                        config.calibration_window)
     return {'loss': loss / len(seq), 't_rel_pct': summary['kitti_t_rel_pct'],
             'r_rel_deg_per_100m': summary['kitti_r_rel_deg_per_100m'],
-            'ate_m': summary['ate_rmse_m'], 'error_ratio': ratio,
+            'ate_m': summary['ate_rmse_m'], 'error_ratio': ratio, 'runs': runs,
             'nees': float(np.sum(ratio / model.variance_scale.cpu().numpy())), 'pairs': len(seq)}
+
+
+def _windowed_error_ratio(errors, variances, window):
+    """Per axis: mean of (error summed over a run)^2 / (variance summed), and the run count."""
+    window = min(window, len(errors))
+    runs = len(errors) // window
+    e = errors[:runs * window].reshape(runs, window, 6).sum(axis=1)
+    v = variances[:runs * window].reshape(runs, window, 6).sum(axis=1)
+    return (e ** 2 / v).mean(axis=0), runs
+
+
+def calibrate(model, sequences, config=TrainConfig(), device='cpu'):
+    """
+    Fit the model's variance factors on held-out sequences; return their figures.
+
+    Each sequence's figures are computed before the factors change (``nees`` then shows the
+    miscalibration that was); afterwards the pooled error ratio is 1 per axis.
+    """
+    figures = [sequence_figures(model, seq, config, device) for seq in sequences]
+    runs = sum(f['runs'] for f in figures)
+    model.calibrate_variances(sum(f['error_ratio'] * f['runs'] for f in figures) / runs)
+    return figures
+
+
+def calibrate_checkpoint(path, val_specs, out, config=TrainConfig(), dtype=torch.float32):
+    """
+    Write a copy of checkpoint ``path`` to ``out`` with variances calibrated on ``val_specs``.
+
+    Returns the per-sequence figures, measured before calibration. ``dtype=torch.float16``
+    halves the file (the packaged demo checkpoint).
+    """
+    model, model_config, info = load_checkpoint(path)
+    sequences = [SequencePairs.load(s, model_config.image_height, model_config.image_width)
+                 for s in val_specs]
+    if not sequences:
+        raise BrightVOError('calibration needs held-out sequences (--val)')
+    model.calibrate_variances(torch.ones(6))
+    figures = calibrate(model, sequences, config)
+    info = dict(info, calibration={'val': list(map(str, val_specs)),
+                                   'window_pairs': config.calibration_window,
+                                   'variance_scale': model.variance_scale.tolist()})
+    save_checkpoint(out, model, info, dtype)
+    return figures
 
 
 def _validate(model, sequences, config, device):
@@ -299,17 +349,18 @@ def _validate(model, sequences, config, device):
     Score the held-out sequences and calibrate the model's variances on them.
 
     Loss over every pair, KITTI figures of the chained poses, and the per-axis variance
-    factor that makes error^2 / variance average 1 over all held-out pairs.
+    factors (see ``calibrate``); ``val_nees_raw`` is the 6-dof NEES before calibration.
     """
     row = dict.fromkeys(METRICS_COLUMNS, math.nan)
     if not sequences:
         return row
-    figures = [sequence_figures(model, seq, config.rotation_weight, device) for seq in sequences]
+    model.calibrate_variances(torch.ones(6))
+    figures = calibrate(model, sequences, config, device)
     pairs = sum(f['pairs'] for f in figures)
-    ratio = sum(f['error_ratio'] * f['pairs'] for f in figures) / pairs
-    model.calibrate_variances(ratio)
+    runs = sum(f['runs'] for f in figures)
     row.update(val_loss=sum(f['loss'] * f['pairs'] for f in figures) / pairs,
-               val_nees_raw=float(ratio.sum()), variance_scale=model.variance_scale.tolist(),
+               val_nees_raw=float(sum(f['nees'] * f['runs'] for f in figures) / runs),
+               variance_scale=model.variance_scale.tolist(),
                val_t_rel_pct=_mean([f['t_rel_pct'] for f in figures]),
                val_r_rel_deg_per_100m=_mean([f['r_rel_deg_per_100m'] for f in figures]),
                val_ate_m=_mean([f['ate_m'] for f in figures]))

@@ -76,6 +76,24 @@ def test_tiny_model_loss_falls_and_the_best_checkpoint_loads(sequences, tmp_path
     assert float(log[-1]['val_nees_raw']) > 0
 
 
+def test_calibrate_writes_a_checkpoint_whose_variances_fit_the_held_out_error(sequences,
+                                                                             tmp_path, capsys):
+    train(SMALL, sequences[:1], [], tmp_path, TrainConfig(epochs=1, batch_size=8),
+          progress=False)
+    out = tmp_path / 'calibrated.safetensors'
+    assert main(['calibrate', str(tmp_path / 'best.safetensors'), '--val', sequences[1],
+                 '--out', str(out), '--window', '5', '--fp16']) == 0
+    assert 'NEES before' in capsys.readouterr().out
+    model, _, info = load_checkpoint(out)
+    assert info['calibration']['window_pairs'] == 5 and info['calibration']['val'] == [
+        sequences[1]]
+    assert out.stat().st_size < 0.6 * (tmp_path / 'best.safetensors').stat().st_size
+    # float16 storage rounds the factors a little; NEES over runs of 5 pairs is then ~6
+    figures = sequence_figures(model, SequencePairs.load(sequences[1], 32, 96),
+                               TrainConfig(calibration_window=5))
+    assert figures['nees'] == pytest.approx(6.0, rel=0.01)
+
+
 def test_a_run_resumes_where_it_stopped_and_refuses_to_overwrite(sequences, tmp_path):
     args = ['train', '--train', sequences[0], '--val', sequences[1], '--out', str(tmp_path),
             '--height', '32', '--width', '96', '--batch-size', '8', '--augment', '0']
