@@ -76,8 +76,8 @@ def test_tiny_model_loss_falls_and_the_best_checkpoint_loads(sequences, tmp_path
     assert float(log[-1]['val_nees_raw']) > 0
 
 
-def test_calibrate_writes_a_checkpoint_whose_variances_fit_the_held_out_error(sequences,
-                                                                             tmp_path, capsys):
+def test_calibrate_writes_a_checkpoint_whose_variances_fit_held_out_errors(
+        sequences, tmp_path, capsys):
     train(SMALL, sequences[:1], [], tmp_path, TrainConfig(epochs=1, batch_size=8),
           progress=False)
     out = tmp_path / 'calibrated.safetensors'
