@@ -18,11 +18,11 @@
 Per epoch: train (Gaussian NLL with the predicted log-variance, AdamW, cosine schedule with
 warm-up, gradient clipping, bf16 autocast on CUDA), validate on whole held-out sequences
 (loss, and t_rel / r_rel / ATE of the chained predictions), calibrate the predicted
-variances on them (per axis, so that error^2 / variance averages 1 on data the network has
-not seen), then write OUT/last.pt (resume state), OUT/best.safetensors (best validation
-loss) and OUT/metrics.csv. Launched under
-``torchrun`` it trains with DistributedDataParallel (NCCL on GPUs, gloo on CPUs); rank 0
-alone validates and writes.
+variances on them (per axis, so that over runs of 20 pairs the summed error matches the
+summed variance on data the network has not seen; ``calibrate_checkpoint`` does the same on
+other drives later), then write OUT/last.pt (resume state), OUT/best.safetensors (best
+validation loss) and OUT/metrics.csv. Launched under ``torchrun`` it trains with
+DistributedDataParallel (NCCL on GPUs, gloo on CPUs); rank 0 alone validates and writes.
 """
 
 import csv
