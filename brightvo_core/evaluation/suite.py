@@ -253,6 +253,7 @@ def run_suite(suite, out_dir, progress=True):
     """Run every sequence x configuration, then write the report; return the rows."""
     from brightvo_core import runner
     from brightvo_core.config import BrightVOConfig, load_config
+    from brightvo_core.datasets.simulator.sequence import SimulationSpec
     from brightvo_core.evaluation import suite_report
     from tqdm import tqdm
 
@@ -261,7 +262,7 @@ def run_suite(suite, out_dir, progress=True):
     rows, tracks = [], {}
     for spec in suite.sequences:
         try:
-            frames = (round(float(spec.params.get('duration', 60)) * 10)
+            frames = (round(float(spec.params.get('duration', 60)) * SimulationSpec.camera_hz)
                       if spec.source == 'simulate' else None)
             with tqdm(total=frames, unit='frame', desc=f'prepare {spec.name}',
                       disable=not progress) as bar:

@@ -314,9 +314,10 @@ def calibrate(model, sequences, config=TrainConfig(), device='cpu'):
     """
     Fit the model's variance factors on held-out sequences; return their figures.
 
-    Each sequence's figures are computed before the factors change (``nees`` then shows the
-    miscalibration that was); afterwards the pooled error ratio is 1 per axis.
+    Each sequence's figures are computed with the factors reset to 1 (``nees`` then shows the
+    raw miscalibration); afterwards the pooled error ratio is 1 per axis.
     """
+    model.calibrate_variances(torch.ones(6))
     figures = [sequence_figures(model, seq, config, device) for seq in sequences]
     runs = sum(f['runs'] for f in figures)
     model.calibrate_variances(sum(f['error_ratio'] * f['runs'] for f in figures) / runs)
@@ -335,7 +336,6 @@ def calibrate_checkpoint(path, val_specs, out, config=TrainConfig(), dtype=torch
                  for s in val_specs]
     if not sequences:
         raise BrightVOError('calibration needs held-out sequences (--val)')
-    model.calibrate_variances(torch.ones(6))
     figures = calibrate(model, sequences, config)
     info = dict(info, calibration={'val': list(map(str, val_specs)),
                                    'window_pairs': config.calibration_window,
@@ -354,7 +354,6 @@ def _validate(model, sequences, config, device):
     row = dict.fromkeys(METRICS_COLUMNS, math.nan)
     if not sequences:
         return row
-    model.calibrate_variances(torch.ones(6))
     figures = calibrate(model, sequences, config, device)
     pairs = sum(f['pairs'] for f in figures)
     runs = sum(f['runs'] for f in figures)

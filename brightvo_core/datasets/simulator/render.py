@@ -91,6 +91,7 @@ class Renderer:
         self._ray_y = ((np.arange(self.height) + 0.5 - intrinsics.cy) / intrinsics.fy).astype(
             np.float32)
         self._ray_norm2 = self._ray_y[:, None] ** 2 + self._ray_x[None, :] ** 2 + 1.0
+        self._ray_norm = np.sqrt(self._ray_norm2)
         self._K = intrinsics.K
         f = world.facades
         seg = f.end - f.start
@@ -110,8 +111,9 @@ class Renderer:
         R, o = T_world_cam[:3, :3].astype(np.float32), T_world_cam[:3, 3].astype(np.float32)
         d = self._world_rays(R)
         albedo, t_hit, kind, shade = self._cast(o, d)
-        image = self._light(albedo, t_hit, kind, shade, d, o, R, T_world_body, T_world_cam)
-        image = self._lamp_glow(image, T_world_cam)
+        T_cam_world = np.linalg.inv(T_world_cam)
+        image = self._light(albedo, t_hit, kind, shade, d, o, R, T_world_body, T_cam_world)
+        image = self._lamp_glow(image, T_cam_world)
         if self.lighting.rain:
             image = self._rain(image, rng)
         return self._sensor(image, speed_m_s, rng)
@@ -142,7 +144,7 @@ class Renderer:
         # textures are looked up for every pixel (a whole-image remap costs less than
         # gathering the pixels of each kind first) and the kind picks one
         road = self._lookup_ground(o[0] + dx * t_hit, o[1] + dy * t_hit)
-        sky = 0.9 - 0.4 * np.clip(dz / np.sqrt(self._ray_norm2), 0.0, 1.0)
+        sky = 0.9 - 0.4 * np.clip(dz / self._ray_norm, 0.0, 1.0)
         albedo = np.where(ground, road, sky)
         shade = np.ones_like(t_hit)
         if facade is not None:
@@ -229,7 +231,7 @@ class Renderer:
         return cv2.remap(texture, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
 
     # --- light ----------------------------------------------------------------------------
-    def _light(self, albedo, t_hit, kind, shade, d, o, R, T_world_body, T_world_cam):
+    def _light(self, albedo, t_hit, kind, shade, d, o, R, T_world_body, T_cam_world):
         """
         Shade the hits: radiance = albedo x irradiance.
 
@@ -258,7 +260,7 @@ class Renderer:
         if L.wet:  # wet asphalt is darker, and shiny
             ground = kind == 1
             radiance *= np.where(ground, np.float32(0.6), np.float32(1.0))
-            radiance += L.street_lights * self._glints(d, o, ground, T_world_cam)
+            radiance += L.street_lights * self._glints(d, o, ground, T_cam_world)
         return radiance
 
     def _headlights(self, points, T_world_body):
@@ -287,7 +289,7 @@ class Renderer:
             street += 40.0 / (np.einsum('ij,ij->i', rel, rel) + 1.0)
         return street
 
-    def _glints(self, d, o, ground, T_world_cam):
+    def _glints(self, d, o, ground, T_cam_world):
         """
         Wet road: each lamp's mirror image below the ground shows as a glint.
 
@@ -295,7 +297,6 @@ class Renderer:
         mirror image's projection that can hold it.
         """
         glint = np.zeros(ground.shape, np.float32)
-        T_cam_world = np.linalg.inv(T_world_cam)
         K = self._K
         for lamp in self._near_lamps(o):
             mirror = np.array([lamp[0], lamp[1], -lamp[2]])
@@ -328,13 +329,12 @@ class Renderer:
             return None
         return slice(r0, r1), slice(c0, c1)
 
-    def _lamp_glow(self, image, T_world_cam):
+    def _lamp_glow(self, image, T_cam_world):
         """Draw the lamps themselves, with their halo, where the camera sees them."""
         strength = self.lighting.street_lights
         if strength <= 0:
             return image
-        T_cam_world = np.linalg.inv(T_world_cam)
-        points = (self.world.lights_xyz - 0) @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+        points = self.world.lights_xyz @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
         glow = np.zeros_like(image)
         for x, y, z in points:
             if 1.0 < z < 150.0:
