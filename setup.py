@@ -42,6 +42,7 @@ setup(
     entry_points={
         'console_scripts': [
             'vo_node = brightvo_ros.vo_node:main',
+            'brightvo_play = brightvo_ros.play:main',
             'brightvo = brightvo_core.cli:main',
         ],
     },

@@ -141,7 +141,8 @@ def cmd_simulate(args):
     from tqdm import tqdm
 
     spec = SimulationSpec(args.condition, args.duration, args.seed, args.scale,
-                          compress=args.compress, gnss_hz=args.gnss_hz).validate()
+                          imu_hz=args.imu_hz, compress=args.compress,
+                          gnss_hz=args.gnss_hz).validate()
     total = int(spec.duration_s * spec.camera_hz)
     with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
         summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
@@ -153,6 +154,7 @@ def cmd_simulate(args):
 
 def add_simulate(sub):
     from brightvo_core.datasets.simulator.render import CONDITIONS
+    from brightvo_core.datasets.simulator.sequence import SimulationSpec
 
     p = sub.add_parser('simulate', help='generate a low-light street sequence with IMU',
                        description='A KiC4R-like sequence without CARLA: rendered frames, '
@@ -163,6 +165,8 @@ def add_simulate(sub):
     p.add_argument('--scale', type=float, default=1.0,
                    help='image size relative to KITTI 1241x376 (default 1)')
     p.add_argument('--compress', action='store_true', help='PNG CompressedImage in the bag')
+    p.add_argument('--imu-hz', type=float, default=SimulationSpec.imu_hz,
+                   help=f'IMU rate (default {SimulationSpec.imu_hz:.0f} Hz)')
     p.add_argument('--gnss-hz', type=float, default=0.0,
                    help='also write NavSatFix at this rate (0.5 m noise; default off)')
     p.add_argument('--out', required=True, help='output folder')
@@ -185,8 +189,8 @@ def cmd_run(args):
 
     def one_pass(mode, label):
         cfg = dataclasses.replace(config, backend=dataclasses.replace(config.backend, mode=mode))
-        frontend = None if mode == 'imu' else runner.make_frontend(args.frontend, args.bag, cfg,
-                                                                   args.checkpoint)
+        frontend = None if mode == 'imu' else runner.make_frontend(
+            args.frontend, args.bag, cfg, args.checkpoint, args.mono)
         with tqdm(total=total, unit='msg', desc=label) as bar:
             return runner.run_pass(args.bag, cfg, frontend, lambda n: bar.update(n - bar.n))
 
@@ -197,8 +201,8 @@ def cmd_run(args):
         print(f'{args.bag}: no IMU samples on {config.topics.imu}: camera only (VO chaining)')
     if not args.no_compare and not fused.interrupted and has_imu:
         comparisons['imu'] = one_pass('imu', 'compare: IMU only')
-        metric = getattr(runner.make_frontend(args.frontend, args.bag, config, args.checkpoint),
-                         'metric', True)
+        metric = getattr(runner.make_frontend(args.frontend, args.bag, config, args.checkpoint,
+                                              args.mono), 'metric', True)
         comparisons['vo'] = (one_pass('vo', 'compare: VO only') if metric else
                              {'error': f'the {args.frontend} front end has no metric scale '
                                        'without IMU'})
@@ -242,6 +246,8 @@ def add_run(sub):
     p.add_argument('--out', help='output folder (default runs/<bag name>)')
     p.add_argument('--no-compare', action='store_true',
                    help='skip the VO-only and IMU-only comparison passes')
+    p.add_argument('--mono', action='store_true',
+                   help='ignore a right camera: the geometric front end goes monocular')
     p.set_defaults(func=cmd_run)
 
 

@@ -48,7 +48,8 @@ class SensorIntake:
         self.camera_info_timeout_ns = int(camera_info_timeout_s * 1e9)
         self.intrinsics = None
         self.skipped = collections.Counter()
-        self._started_ns = now_ns()
+        self._first_waiting_ns = None  # when the first image without camera_info came
+        self._waiting = None  # the newest image without camera_info: (msg, compressed)
         self._last_imu_ns = None
 
     def _skip(self, reason, detail=''):
@@ -69,11 +70,32 @@ class SensorIntake:
     def image(self, msg, compressed=False):
         """Return an ImageFrame fit for the estimator, or None (skipped and counted)."""
         if self.intrinsics is None:
-            waited_ns = self.now_ns() - self._started_ns
+            now = self.now_ns()
+            self._first_waiting_ns = self._first_waiting_ns or now
+            waited_ns = now - self._first_waiting_ns
             if waited_ns > self.camera_info_timeout_ns:
-                self.warn(f'no camera_info for {waited_ns * 1e-9:.0f} s: images are waiting')
-            self.skipped['image before camera_info'] += 1
+                self.warn(f'images for {waited_ns * 1e-9:.0f} s and no camera_info yet: they '
+                          'are skipped until one comes')
+            if self._waiting is not None:  # only the newest waits for camera_info
+                self.skipped['image before camera_info'] += 1
+            self._waiting = (msg, compressed)
             return None
+        return self._vet_image(msg, compressed)
+
+    def release_waiting(self):
+        """
+        Return the image that waited for camera_info, vetted, once camera_info came.
+
+        A driver may publish the first image just before its camera_info; that image is not
+        lost. None when nothing waits (or it fails its checks, counted as usual).
+        """
+        if self.intrinsics is None or self._waiting is None:
+            return None
+        msg, compressed = self._waiting
+        self._waiting = None
+        return self._vet_image(msg, compressed)
+
+    def _vet_image(self, msg, compressed):
         try:
             frame = (compressed_image_from_msg if compressed else image_from_msg)(msg)
         except BrightVOError as err:

@@ -16,9 +16,9 @@
 OnlineEstimator: the VioPipeline for live sensor streams (what the ROS node wraps).
 
 Callbacks stay thin and never wait for the network: IMU samples go into a queue and images
-into a one-frame slot; a worker thread takes the newest frame, feeds the queued IMU first,
-runs the pipeline and hands each StateEstimate to the ``on_state`` callback. When frames arrive
-faster than the pipeline, the older pending frame is dropped and counted: latency stays
+into a short queue (PENDING_FRAMES); the worker takes the oldest frame, feeds the queued IMU
+first, runs the pipeline and hands each StateEstimate to the ``on_state`` callback. When frames
+arrive faster than the pipeline, the oldest pending frame is dropped and counted: latency stays
 bounded, nothing queues without limit. Bad input is counted by reason, never raised.
 """
 
@@ -33,6 +33,9 @@ from brightvo_core.pipeline import VioPipeline
 LOG = logging.getLogger(__name__)
 _IMU_QUEUE = 20_000  # 50 s at 400 Hz: far more than one forward pass ever needs
 _IMU_WAIT_S = 0.05
+# two frames may wait: one slow pass (a GC pause, a busy core) costs latency, not a frame;
+# a pipeline slower than the camera on average still drops, so latency stays bounded
+PENDING_FRAMES = 2
 
 
 class OnlineEstimator:
@@ -46,21 +49,30 @@ class OnlineEstimator:
         self.latency_ms = collections.deque(maxlen=200)
         self._imu = collections.deque(maxlen=_IMU_QUEUE)
         self._gnss = collections.deque(maxlen=100)
-        self._frame = None
+        self._frames = collections.deque()
         self._lock = threading.Condition()
         self._reset_reason = None
-        self._running = False
+        self._running = None  # None: not begun; True: working; False: stopped
+        self._keep_going = lambda: True
         self._thread = None
         self._last_image_ns = None
 
     # --- callbacks (any thread) -------------------------------------------------------------
-    def add_imu(self, sample):
-        """Queue a sample for the estimator; returns the IMU-rate state (None until tracking)."""
+    def add_imu(self, sample, propagate=True):
+        """
+        Queue a sample for the estimator; returns the IMU-rate state (None until tracking).
+
+        ``propagate`` false (nobody listens at the IMU rate) skips the propagation, which
+        then resumes from the next keyframe.
+        """
         with self._lock:
             if len(self._imu) == self._imu.maxlen:
                 self.counters['imu dropped (queue full)'] += 1
             self._imu.append(sample)
             self.counters['imu in'] += 1
+        if not propagate:
+            self.propagator.suspend()
+            return None
         return self.propagator.add(sample)
 
     def add_gnss(self, fix):
@@ -68,11 +80,12 @@ class OnlineEstimator:
             self._gnss.append(fix)
 
     def add_image(self, frame):
-        """Offer a frame; an older frame still waiting is dropped (and counted)."""
+        """Offer a frame; with the queue full the oldest waiting one is dropped (counted)."""
         with self._lock:
-            if self._frame is not None:
+            if len(self._frames) >= PENDING_FRAMES:
+                self._frames.popleft()
                 self.counters['frames dropped (busy)'] += 1
-            self._frame = (frame, time.perf_counter())
+            self._frames.append((frame, time.perf_counter()))
             self.counters['frames in'] += 1
             self._lock.notify()
 
@@ -88,10 +101,31 @@ class OnlineEstimator:
 
     # --- worker -----------------------------------------------------------------------------
     def start(self):
-        self._running = True
+        """Work on a thread of its own (tests, embedding); stop() ends it."""
+        if not self._claim():
+            return
         self._thread = threading.Thread(target=self._work, name='brightvo-estimator',
                                         daemon=True)
         self._thread.start()
+
+    def run(self, keep_going=lambda: True):
+        """
+        Work in the calling thread until stop(), or until ``keep_going()`` turns false.
+
+        The node runs this on its main thread: torch's OpenMP pool, once the main thread has
+        used it (loading a model does), runs other threads' forward passes 2-3x slower
+        (measured: 32 vs 12 ms for the demo network on 2 cores).
+        """
+        if self._claim():
+            self._keep_going = keep_going
+            self._work()
+
+    def _claim(self):
+        with self._lock:
+            if self._running is not None:  # already working, or stopped before it began
+                return False
+            self._running = True
+            return True
 
     def stop(self, timeout_s=5.0):
         with self._lock:
@@ -102,12 +136,14 @@ class OnlineEstimator:
 
     def _next(self):
         with self._lock:
-            while self._running and self._frame is None and self._reset_reason is None:
-                self._lock.wait(0.5)
-            if not self._running:
+            while (self._running and not self._frames and self._reset_reason is None
+                   and self._keep_going()):
+                self._lock.wait(0.1)
+            if not self._running or not self._keep_going():
+                self._running = False
                 return None, [], None
             reason, self._reset_reason = self._reset_reason, None
-            item, self._frame = self._frame, None
+            item = self._frames.popleft() if self._frames else None
             imu = list(self._imu)
             self._imu.clear()
             return item, imu, reason
@@ -179,7 +215,7 @@ class OnlineEstimator:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             with self._lock:
-                if self._frame is None:
+                if not self._frames:
                     return True
             time.sleep(0.005)
         return False
@@ -194,4 +230,6 @@ class OnlineEstimator:
         if latency:
             status['latency median ms'] = latency[len(latency) // 2]
             status['latency max ms'] = latency[-1]
+        for stage, summary in self.pipeline.timings.summary().items():
+            status[f'{stage} median ms'] = round(summary['median_ms'], 2)
         return status

@@ -78,7 +78,6 @@ class VioPipeline:
         self._last_vo_ns = None
         self._still_since_ns = None
         self._accel_at_rest = None
-        self._first_frame_ns = None
         self.gnss = GnssAligner(config.backend, config.extrinsics.body_gnss_xyz_m)
 
     @property
@@ -113,8 +112,6 @@ class VioPipeline:
             previous = None
         self._previous = frame
         self.counters['frames'] += 1
-        if self._first_frame_ns is None:
-            self._first_frame_ns = frame.t_ns
         if previous is None:
             return None
         relative = self._front_end(previous, frame)
@@ -156,7 +153,7 @@ class VioPipeline:
         if self.uses_imu and len(samples) >= 2:
             init = initial_state(samples, self.config.extrinsics.T_body_imu,
                                  self.config.backend, vo_velocity)
-        elif self.mode == 'vo' or (self._no_imu_at_all(frame) and relative.metric):
+        elif self.mode == 'vo' or (self._no_imu_at_all() and relative.metric):
             init = self._vo_only_start(vo_velocity)  # no IMU: VO chaining, IMU may join later
         else:
             return None  # waiting for IMU before the first state
@@ -167,11 +164,15 @@ class VioPipeline:
                  'still' if init.still else 'moving')
         return self._track(previous, frame, relative)
 
-    def _no_imu_at_all(self, frame):
-        """Fused mode, but no IMU sample for the whole init window: the bag has none."""
-        waited = frame.t_ns - self._first_frame_ns
-        return (self.mode == 'fused' and self.imu.counts['received'] == 0
-                and waited >= self.config.backend.init_window_s * 1e9)
+    def _no_imu_at_all(self):
+        """
+        Fused mode, but not one IMU sample by the first frame pair: a camera-only stream.
+
+        An IMU runs faster than the camera, so one that exists has spoken by now; waiting
+        would only lose the first poses (KITTI odometry needs one per image). An IMU that
+        starts later still joins the running estimate.
+        """
+        return self.mode == 'fused' and self.imu.counts['received'] == 0
 
     def _vo_only_start(self, vo_velocity):
         b = self.config.backend

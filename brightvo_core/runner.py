@@ -132,19 +132,21 @@ def _network_frontend(network_config, checkpoint):
     return frontend
 
 
-def make_frontend(name, path, config, checkpoint=None):
+def make_frontend(name, path, config, checkpoint=None, mono=False):
     """
     Build the configured front end, or fail with a clear error when none is usable.
 
     ``geometric`` is stereo (metric) when the bag has a right camera with a baseline in its
-    CameraInfo, monocular (translation direction only, scaled by the IMU) otherwise.
+    CameraInfo and ``mono`` is off, monocular (translation direction only, scaled by the IMU)
+    otherwise.
     """
     if name == 'geometric':
         from brightvo_core.frontends.geometric import GeometricFrontend
         from brightvo_core.frontends.stereo import StereoFrontend
 
         left = camera_intrinsics(path, config.topics.camera_info)
-        right = camera_intrinsics(path, config.topics.right_camera_info, required=False)
+        right = (None if mono else
+                 camera_intrinsics(path, config.topics.right_camera_info, required=False))
         if right is not None and right.baseline_m > 0:
             LOG.info('front end: stereo, baseline %.3f m', right.baseline_m)
             return StereoFrontend(left, right.baseline_m)

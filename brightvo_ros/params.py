@@ -66,13 +66,21 @@ def _ros_value(value):
 
 
 def declare_parameters(node):
-    """Declare every parameter once, with a description, from the core defaults."""
+    """
+    Declare every parameter once, with a description, from the core defaults.
+
+    Dynamically typed, so that rclpy takes ``1`` for a float and a wrong type reaches our
+    validation, which names the parameter and what it expects (rclpy's own check ends in a
+    traceback and refuses ``1`` for ``1.0``).
+    """
     for name, value in flatten_config(BrightVOConfig()).items():
         node.declare_parameter(name, _ros_value(value), ParameterDescriptor(
-            description=f'brightvo_core.config {name} (default {value!r})', read_only=True))
+            description=f'brightvo_core.config {name} (default {value!r})', read_only=True,
+            dynamic_typing=True))
     for name, description in NODE_DESCRIPTIONS.items():
         node.declare_parameter(name, _ros_value(getattr(NodeOptions(), name)),
-                               ParameterDescriptor(description=description, read_only=True))
+                               ParameterDescriptor(description=description, read_only=True,
+                                                   dynamic_typing=True))
 
 
 def _plain(value):
@@ -87,7 +95,7 @@ def read_parameters(node):
     values = {name: _plain(node.get_parameter(name).value)
               for name in flatten_config(BrightVOConfig())}
     config = config_from_dict(values)
-    options = NodeOptions(**{name: _node_value(node.get_parameter(name).value)
+    options = NodeOptions(**{name: _node_value(name, node.get_parameter(name).value)
                              for name in NODE_DESCRIPTIONS})
     if options.image_transport not in ('raw', 'compressed'):
         raise ConfigError(f'image_transport: {options.image_transport!r} not in (raw, '
@@ -111,5 +119,22 @@ def intrinsics_parameter(options, frame_id='camera'):
     return CameraIntrinsics(int(width), int(height), fx, fy, cx, cy, frame_id=frame_id)
 
 
-def _node_value(value):
-    return tuple(value) if hasattr(value, '__len__') and not isinstance(value, str) else value
+def _node_value(name, value):
+    """Return a node option's value as its default's type (an int is fine for a float)."""
+    from brightvo_core.errors import ConfigError
+
+    default = getattr(NodeOptions(), name)
+    if isinstance(default, tuple):
+        if not hasattr(value, '__len__') or isinstance(value, str) or not all(
+                _is_number(v) for v in value):
+            raise ConfigError(f'{name}: expected a list of numbers, got {value!r}')
+        return tuple(float(v) for v in value)
+    if isinstance(default, float) and _is_number(value):
+        return float(value)
+    if type(value) is not type(default):
+        raise ConfigError(f'{name}: expected {type(default).__name__}, got {value!r}')
+    return value
+
+
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)

@@ -15,96 +15,99 @@
 """
 ``ros2 run brightvo_ros vo_node``: visual-inertial odometry for a navigation stack.
 
-Subscribes to ``image`` (or ``image/compressed``), ``camera_info``, ``imu`` and optionally
-``gnss`` (sensor_msgs/NavSatFix); relative names, remapped in launch. Publishes ``odom``
-(nav_msgs/Odometry per frame), ``odom/imu_rate`` (propagated at the IMU rate), ``path``
-(nav_msgs/Path), TF ``odom -> base_link`` and /diagnostics; serves ``~/reset``
+Subscribes to ``image`` (or ``image/compressed``), ``camera_info``, ``imu``, the stereo
+partner ``right/image`` + ``right/camera_info`` and optionally ``gnss`` (sensor_msgs/NavSatFix);
+relative names, remapped in launch. Publishes ``odom`` (nav_msgs/Odometry per frame),
+``odom/imu_rate`` (propagated at the IMU rate), ``path`` (nav_msgs/Path), TF
+``odom -> base_link`` (where tf2_ros exists) and /diagnostics; serves ``~/reset``
 (std_srvs/Trigger). Callbacks only vet and hand over; the estimator runs on its own thread
-(brightvo_core.online), so IMU callbacks never wait for a forward pass, and a frame arriving
-while one is processed replaces the waiting one (counted in diagnostics).
+(brightvo_core.online), so IMU callbacks never wait for a forward pass; frames arriving faster
+than it is fast drop the oldest waiting one (counted in diagnostics).
 """
 
 import collections
 import dataclasses
+import sys
 import threading
 
 from brightvo_core.errors import BrightVOError
-from brightvo_core.geometry import make_transform, quat_xyzw_from_rotation, rotation_from_quat_xyzw
+from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.intake import SensorIntake
 from brightvo_core.online import OnlineEstimator
 from brightvo_ros import conversions
 from brightvo_ros.params import declare_parameters, intrinsics_parameter, read_parameters
+from brightvo_ros.tf_link import TF2_MISSING, TfLink
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
 import rclpy
-from rclpy.duration import Duration
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (
-    HistoryPolicy,
-    qos_profile_sensor_data,
-    QoSOverridingOptions,
-    QoSProfile,
-    ReliabilityPolicy,
-)
-from rclpy.time import Time
+from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions  # Jazzy: not in rclpy.qos
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, NavSatFix
 from std_srvs.srv import Trigger
-from tf2_ros import Buffer, TransformBroadcaster, TransformListener
 
 # 400 Hz for 5 s: deep enough that no IMU sample is lost while the executor is busy
 IMU_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                      reliability=ReliabilityPolicy.BEST_EFFORT)
 _STEREO_WAIT_NS = 1_000_000_000
+_EARLY_IMU = 4000  # 2 s at 2 kHz: more than the initialisation window looks back
 
 
 class VoNode(Node):
     """The rclpy shell around OnlineEstimator."""
 
-    def __init__(self, **node_options):
-        # node_options: rclpy.node.Node keywords (parameter_overrides in tests, ...)
+    def __init__(self, estimator_on_caller=False, **node_options):
+        # node_options: rclpy.node.Node keywords (parameter_overrides in tests, ...);
+        # estimator_on_caller: the estimator works in whoever calls run_estimator() (main()
+        # does, on the main thread), not on a thread of its own
         super().__init__('vo_node', **node_options)
+        self._estimator_on_caller = estimator_on_caller
+        self._estimator_ready = threading.Event()
         declare_parameters(self)
         self.config, self.options = read_parameters(self)
         self.encoder = conversions.rclpy_encoder()
         self.estimator = None
-        self.intrinsics = None
+        self.counters = collections.Counter()
         # the network loads (and warms up) here, so the first frames are not the slow ones
         self.network = self._load_network() if self.options.frontend == 'brightvo' else None
+        # the network is monocular: a right camera on the bus is not its input
+        self.stereo_wanted = self.options.stereo and self.network is None
         self._lock = threading.Lock()
         self._path = collections.deque(maxlen=self.options.path_max_length)
         self._last_stamp_ns = None
-        self.intake = SensorIntake(lambda: self.get_clock().now().nanoseconds, self._warn,
-                                   self.options.camera_info_timeout_s)
+        self._first_left_ns = None
+        self._imu_frame = ''
+        # IMU before the estimator exists: its first state needs the second before the image
+        self._early_imu = collections.deque(maxlen=_EARLY_IMU)
+        self.intake = self._new_intake()
         self.intake.intrinsics = intrinsics_parameter(self.options)
         if self.intake.intrinsics is not None:
             self.get_logger().info('intrinsics: from the camera_intrinsics parameter')
-        self.right_intake = SensorIntake(lambda: self.get_clock().now().nanoseconds, self._warn,
-                                         self.options.camera_info_timeout_s)
+        self.right_intake = self._new_intake()
         self.pairing = None
+        self.tf = TfLink(self, publish=self.options.publish_tf,
+                         listen=self.options.extrinsics_from_tf)
+        if TF2_MISSING:
+            self.get_logger().warning(f'{TF2_MISSING}: no TF published, extrinsics from the '
+                                      'extrinsics.* parameters')
         self._make_io()
         self.get_logger().info('vo_node ready: waiting for camera_info, image and imu')
+
+    def _new_intake(self):
+        return SensorIntake(lambda: self.get_clock().now().nanoseconds, self._warn,
+                            self.options.camera_info_timeout_s)
 
     # --- wiring ---------------------------------------------------------------------------
     def _make_io(self):
         overrides = QoSOverridingOptions.with_default_policies()
-        compressed = self.options.image_transport == 'compressed'
-        for prefix, intake in (('', self.intake), ('right/', self.right_intake)):
-            if prefix and not self.options.stereo:
-                continue
-            right = bool(prefix)
-            if compressed:
-                self.create_subscription(
-                    CompressedImage, prefix + 'image/compressed',
-                    lambda msg, i=intake, r=right: self._take_image(i.image(msg, True), r),
-                    qos_profile_sensor_data, qos_overriding_options=overrides)
-            else:
-                self.create_subscription(
-                    Image, prefix + 'image',
-                    lambda msg, i=intake, r=right: self._take_image(i.image(msg), r),
-                    qos_profile_sensor_data, qos_overriding_options=overrides)
-            self.create_subscription(CameraInfo, prefix + 'camera_info', intake.camera_info,
-                                     qos_profile_sensor_data, qos_overriding_options=overrides)
+        cameras = [('', self.intake, False)]
+        if self.stereo_wanted:
+            cameras.append(('right/', self.right_intake, True))
+        for prefix, intake, right in cameras:
+            self._subscribe_camera(prefix, intake, right, overrides)
         self.create_subscription(Imu, 'imu', self._on_imu, IMU_QOS,
                                  qos_overriding_options=overrides)
         self.create_subscription(NavSatFix, 'gnss', self._on_gnss, qos_profile_sensor_data,
@@ -114,34 +117,56 @@ class VoNode(Node):
         self.imu_rate_pub = self.create_publisher(Odometry, 'odom/imu_rate', 50)
         self.path_pub = self.create_publisher(Path, 'path', 1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.tf_broadcaster = TransformBroadcaster(self) if self.options.publish_tf else None
-        self.tf_buffer = Buffer()
-        # its own thread: the one-time lookup at start must not starve the /tf_static callback
-        self.tf_listener = TransformListener(self.tf_buffer, self, spin_thread=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_timer(self.options.diagnostics_period_s, self._publish_diagnostics)
+        # on the steady clock: diagnostics go on while a simulated clock stands still
+        self.create_timer(self.options.diagnostics_period_s, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _subscribe_camera(self, prefix, intake, right, overrides):
+        if self.options.image_transport == 'compressed':
+            self.create_subscription(
+                CompressedImage, prefix + 'image/compressed',
+                lambda msg: self._take_image(intake.image(msg, True), right),
+                qos_profile_sensor_data, qos_overriding_options=overrides)
+        else:
+            self.create_subscription(
+                Image, prefix + 'image', lambda msg: self._take_image(intake.image(msg), right),
+                qos_profile_sensor_data, qos_overriding_options=overrides)
+        self.create_subscription(CameraInfo, prefix + 'camera_info',
+                                 lambda msg: self._on_camera_info(intake, msg, right),
+                                 qos_profile_sensor_data, qos_overriding_options=overrides)
 
     def _waiting_for_right(self, frame):
-        """With stereo on, give the right camera_info a second to show up before going mono."""
-        if not self.options.stereo or self.right_intake.intrinsics is not None:
+        """
+        With stereo on, give the right camera_info a second to show up before going mono.
+
+        No wait when nobody publishes a right camera_info: a single camera starts at once.
+        """
+        if not self.stereo_wanted or self.right_intake.intrinsics is not None:
             return False
-        self._first_left_ns = getattr(self, '_first_left_ns', None) or frame.t_ns
+        if self.count_publishers(self.resolve_topic_name('right/camera_info')) == 0:
+            return False
+        self._first_left_ns = self._first_left_ns or frame.t_ns
         return frame.t_ns - self._first_left_ns < _STEREO_WAIT_NS
 
-    def _start_estimator(self, camera_frame, imu_frame):
+    def _start_estimator(self, camera_frame):
         """Build the front end and the estimator once intrinsics and extrinsics are known."""
         from brightvo_core.frontends.geometric import GeometricFrontend
         from brightvo_core.frontends.stereo import StereoFrontend, StereoPairing
 
-        config = self._extrinsics(camera_frame, imu_frame)
-        right = self.right_intake.intrinsics
-        stereo = (self.network is None and self.options.stereo and right is not None
-                  and right.baseline_m > 0)
-        frontend = self.network or (StereoFrontend(self.intrinsics, right.baseline_m) if stereo
-                                    else GeometricFrontend(self.intrinsics))
+        config = self._extrinsics(camera_frame, self._imu_frame)
+        self.tf.close_listener()
+        intrinsics, right = self.intake.intrinsics, self.right_intake.intrinsics
+        stereo = self.stereo_wanted and right is not None and right.baseline_m > 0
+        frontend = self.network or (StereoFrontend(intrinsics, right.baseline_m) if stereo
+                                    else GeometricFrontend(intrinsics))
         self.pairing = StereoPairing(stereo)
         self.estimator = OnlineEstimator(config, frontend, self._on_state)
-        self.estimator.start()
+        while self._early_imu:
+            self.estimator.add_imu(self._early_imu.popleft(), propagate=False)
+        if not self._estimator_on_caller:
+            self.estimator.start()
+        self._estimator_ready.set()
         self.get_logger().info(f'estimator started ({frontend.name} front end + IMU'
                                f'{f", baseline {right.baseline_m:.3f} m" if stereo else ""})')
 
@@ -154,9 +179,11 @@ class VoNode(Node):
         return network
 
     def _extrinsics(self, camera_frame, imu_frame):
+        """Return the config with T_body_cam / T_body_imu from TF where it has them."""
         config = self.config
-        if not self.options.extrinsics_from_tf:
-            self.get_logger().info('extrinsics: from parameters (extrinsics_from_tf false)')
+        if not self.options.extrinsics_from_tf or not self.tf.available:
+            why = 'extrinsics_from_tf false' if self.tf.available else 'no tf2_ros'
+            self.get_logger().info(f'extrinsics: from the extrinsics.* parameters ({why})')
             return config
         base = config.frames.base_frame
         changes = {}
@@ -164,14 +191,11 @@ class VoNode(Node):
             if not frame:
                 continue
             try:
-                tf = self.tf_buffer.lookup_transform(
-                    base, frame, Time(), timeout=Duration(seconds=self.options.tf_timeout_s))
-            except Exception as err:  # tf2 raises several lookup exception types
+                T = self.tf.lookup(base, frame, self.options.tf_timeout_s)
+            except LookupError as err:
                 self.get_logger().warning(f'extrinsics: no TF {base} -> {frame} ({err}); '
                                           f'using the extrinsics.body_{key}_* parameters')
                 continue
-            t, q = tf.transform.translation, tf.transform.rotation
-            T = make_transform(rotation_from_quat_xyzw([q.x, q.y, q.z, q.w]), [t.x, t.y, t.z])
             changes[f'body_{key}_xyz_m'] = tuple(float(v) for v in T[:3, 3])
             changes[f'body_{key}_quat_xyzw'] = tuple(float(v)
                                                      for v in quat_xyzw_from_rotation(T[:3, :3]))
@@ -186,11 +210,13 @@ class VoNode(Node):
     def _take_image(self, frame, right=False):
         if frame is None:
             return
+        self.counters['right images in' if right else 'images in'] += 1
         if self.estimator is None:
             if right or self._waiting_for_right(frame):
                 return  # the left camera decides when (and how) the estimator starts
-            self.intrinsics = self.intake.intrinsics
-            self._start_estimator(frame.frame_id, self._imu_frame)
+            self._start_estimator(frame.frame_id)
+        if right and not self.pairing.stereo:
+            return  # went monocular: a late right camera is not a frame of its own
         if not right:
             if self._last_stamp_ns is not None and frame.t_ns < self._last_stamp_ns:
                 self.get_logger().warning('image stamps went backwards (bag loop?): the '
@@ -199,20 +225,28 @@ class VoNode(Node):
         for ready in self.pairing.add(frame, right):
             self.estimator.add_image(ready)
 
-    _imu_frame = ''
+    def _on_camera_info(self, intake, msg, right):
+        # a driver may send the first image just before its camera_info: that image waited
+        if intake.camera_info(msg) is not None:
+            self._take_image(intake.release_waiting(), right)
 
     def _on_imu(self, msg):
+        self.counters['imu messages in'] += 1
         sample = self.intake.imu(msg)
         if sample is None:
             return
         self._imu_frame = sample.frame_id
         if self.estimator is None:
+            self._early_imu.append(sample)
             return
-        propagated = self.estimator.add_imu(sample)
+        # propagation and its message cost more than the rest of the callback: only for
+        # a listener (at 400 Hz this is what keeps the executor from starving the network)
+        propagated = self.estimator.add_imu(
+            sample, propagate=self.imu_rate_pub.get_subscription_count() > 0)
         if propagated is not None:
             frames = self.config.frames
-            self.imu_rate_pub.publish(self.encoder.odometry(propagated, frames.odom_frame,
-                                                            frames.base_frame))
+            self._publish(self.imu_rate_pub, self.encoder.odometry(
+                propagated, frames.odom_frame, frames.base_frame))
 
     def _on_gnss(self, msg):
         fix = self.intake.gnss(msg)
@@ -227,53 +261,114 @@ class VoNode(Node):
         return response
 
     # --- output (estimator thread) --------------------------------------------------------
+    def _publish(self, publisher, msg):
+        # between a signal and the estimator's stop the context is already shut down
+        if not self.context.ok():
+            return
+        try:
+            publisher.publish(msg)
+        except Exception:  # rclpy raises several types once shut down
+            if self.context.ok():
+                raise
+
     def _on_state(self, state):
         frames = self.config.frames
-        self.odom_pub.publish(self.encoder.odometry(state, frames.odom_frame,
-                                                    frames.base_frame))
-        if self.tf_broadcaster is not None:
-            self.tf_broadcaster.sendTransform(conversions.transform_stamped(
-                self.encoder, state, frames.odom_frame, frames.base_frame))
+        self._publish(self.odom_pub, self.encoder.odometry(state, frames.odom_frame,
+                                                           frames.base_frame))
+        if self.tf.publishing and self.context.ok():
+            self.tf.send(conversions.transform_stamped(self.encoder, state, frames.odom_frame,
+                                                       frames.base_frame))
         with self._lock:
             self._path.append((state.t_ns, state.T_odom_body))
             poses = list(self._path)
-        self.path_pub.publish(self.encoder.path(state.t_ns, poses, frames.odom_frame))
+        self._publish(self.path_pub, self.encoder.path(state.t_ns, poses, frames.odom_frame))
+
+    def diagnostics(self):
+        """Return every counter of the node, its intakes and the estimator, by name."""
+        values = dict(self.estimator.diagnostics()) if self.estimator else {}
+        values.update(self.counters)
+        values.update({f'skipped: {k}': v for k, v in self.intake.skipped.items()})
+        values.update({f'skipped (right): {k}': v for k, v in self.right_intake.skipped.items()})
+        values['publish_tf'] = self.tf.status(self.options.publish_tf)
+        if self.pairing is not None:
+            values['camera'] = 'stereo' if self.pairing.stereo else 'monocular'
+        return values
 
     def _publish_diagnostics(self):
         status = DiagnosticStatus(name='brightvo: vo_node', hardware_id='brightvo')
-        values = dict(self.estimator.diagnostics()) if self.estimator else {}
-        values.update({f'skipped: {k}': v for k, v in self.intake.skipped.items()})
-        values.update({f'skipped (right): {k}': v for k, v in self.right_intake.skipped.items()})
         status.level = DiagnosticStatus.OK if self.estimator else DiagnosticStatus.WARN
         status.message = 'running' if self.estimator else 'waiting for camera_info and image'
-        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in sorted(values.items())]
+        status.values = [KeyValue(key=str(k), value=str(v))
+                         for k, v in sorted(self.diagnostics().items())]
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
-        self.diag_pub.publish(array)
+        self._publish(self.diag_pub, array)
+
+    def run_estimator(self):
+        """Work the estimator in the calling thread until rclpy shuts down (main() does)."""
+        while self.context.ok() and not self._estimator_ready.wait(0.1):
+            pass
+        if self.estimator is not None:
+            self.estimator.run(keep_going=self.context.ok)
 
     def destroy_node(self):
         if self.estimator is not None:
             self.estimator.stop()
+        self.tf.close_listener()
         super().destroy_node()
 
 
-def main(args=None):
-    rclpy.init(args=args)
-    node = None
+def _one_line(prefix, err):
+    """One line of an rclpy / rcl error, without rcl's source locations."""
+    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return f'vo_node: {prefix}{text.split(", at /")[0]}'
+
+
+def _spin(node):
     try:
-        node = VoNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except BrightVOError as err:  # an invalid parameter: one clear line, non-zero exit
-        print(f'vo_node: {err}')
+
+
+def main(args=None):
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        rclpy.init(args=args)
+    except RCLError as err:  # a command line rcl cannot parse, e.g. a mixed-type list
+        print(_one_line('', err), file=sys.stderr)
         return 2
+    node = spinner = None
+    code = 0
+    try:
+        node = VoNode(estimator_on_caller=True)
+        # callbacks on a thread, the estimator on the main thread (see OnlineEstimator.run)
+        spinner = threading.Thread(target=_spin, args=(node,), name='brightvo-executor',
+                                   daemon=True)
+        spinner.start()
+        node.run_estimator()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BrightVOError as err:  # an invalid parameter: one clear line, non-zero exit
+        print(f'vo_node: {err}', file=sys.stderr)
+        code = 2
+    except ParameterException as err:  # rclpy's own parameter checks
+        print(_one_line('invalid parameter: ', err), file=sys.stderr)
+        code = 2
     finally:
+        # shut down first: that ends the executor's spin, which must be over before the
+        # node goes (a C++ thread still running at exit aborts the process)
+        try:
+            rclpy.try_shutdown()
+        except RCLError:  # a signal shut it down between try_shutdown's check and its call
+            pass
+        if spinner is not None:
+            spinner.join(2.0)
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == '__main__':

@@ -24,6 +24,7 @@ Start vo_node with a parameter file and the topic remappings of a camera + IMU d
 import os
 
 from ament_index_python.packages import get_package_share_directory
+from brightvo_ros.topics import REMAPPABLE
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
@@ -41,7 +42,8 @@ def generate_launch_description():
         'right_image': ('/camera/right/image_raw', 'right image of a stereo pair (stereo: true)'),
         'right_camera_info': ('/camera/right/camera_info', 'its camera_info'),
         'imu': ('/imu/data', 'IMU topic'),
-        'odom': ('/brightvo/odom', 'published odometry'),
+        'gnss': ('/gnss/fix', 'NavSatFix topic (optional)'),
+        'odom': ('/brightvo/odom', 'published odometry (and odom/imu_rate beside it)'),
         'path': ('/brightvo/path', 'published path'),
     }
     declared = [DeclareLaunchArgument(name, default_value=default, description=text)
@@ -50,15 +52,6 @@ def generate_launch_description():
         package='brightvo_ros', executable='vo_node', name='vo_node', output='screen',
         parameters=[LaunchConfiguration('params'),
                     {'use_sim_time': LaunchConfiguration('use_sim_time')}],
-        remappings=[
-            ('image', LaunchConfiguration('image')),
-            ('image/compressed', [LaunchConfiguration('image'), '/compressed']),
-            ('camera_info', LaunchConfiguration('camera_info')),
-            ('right/image', LaunchConfiguration('right_image')),
-            ('right/image/compressed', [LaunchConfiguration('right_image'), '/compressed']),
-            ('right/camera_info', LaunchConfiguration('right_camera_info')),
-            ('imu', LaunchConfiguration('imu')),
-            ('odom', LaunchConfiguration('odom')),
-            ('path', LaunchConfiguration('path')),
-        ])
+        remappings=[(name, [LaunchConfiguration(argument), suffix])
+                    for name, argument, suffix in REMAPPABLE])
     return LaunchDescription([*declared, node])

@@ -51,6 +51,11 @@ class ImuPropagator:
             self._pim = gtsam.PreintegratedCombinedMeasurements(self.params, keyframe.bias)
             self._previous = None
 
+    def suspend(self):
+        """Stop until the next restart(): samples are being skipped, the chain is broken."""
+        with self._lock:
+            self._keyframe = None
+
     def add(self, sample):
         """Integrate one sample; returns the propagated StateEstimate (None before a keyframe)."""
         with self._lock:

@@ -315,18 +315,19 @@ class MessageEncoder:
                          position_covariance=fix.position_covariance_enu.reshape(-1).copy(),
                          position_covariance_type=3)
 
+    def transform_stamped(self, transform):
+        """Build a geometry_msgs/TransformStamped from a StampedTransform."""
+        T = transform.T_parent_child
+        body = self._new('geometry_msgs/msg/Transform', translation=self._vector3(T[:3, 3]),
+                         rotation=self._quaternion(T[:3, :3]))
+        return self._new('geometry_msgs/msg/TransformStamped',
+                         header=self.header(transform.t_ns, transform.parent_frame),
+                         child_frame_id=transform.child_frame, transform=body)
+
     def tf(self, transforms):
         """Build a tf2_msgs/TFMessage from StampedTransforms."""
-        stamped = []
-        for tr in transforms:
-            T = tr.T_parent_child
-            transform = self._new('geometry_msgs/msg/Transform',
-                                  translation=self._vector3(T[:3, 3]),
-                                  rotation=self._quaternion(T[:3, :3]))
-            stamped.append(self._new('geometry_msgs/msg/TransformStamped',
-                                     header=self.header(tr.t_ns, tr.parent_frame),
-                                     child_frame_id=tr.child_frame, transform=transform))
-        return self._new('tf2_msgs/msg/TFMessage', transforms=stamped)
+        return self._new('tf2_msgs/msg/TFMessage',
+                         transforms=[self.transform_stamped(t) for t in transforms])
 
     def odometry(self, state, odom_frame, base_frame):
         """

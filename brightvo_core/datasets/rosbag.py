@@ -182,6 +182,24 @@ class BagReader:
         except (ReaderError, OSError) as err:
             raise DatasetError(f'{self.path}: bag is damaged or truncated ({err})') from err
 
+    def raw_messages(self, topics=None):
+        """
+        Yield (topic, msgtype, log_t_ns, CDR bytes) in bag time order, undecoded.
+
+        For a replay that republishes each message as recorded; ``topics`` as in messages().
+        """
+        self._check_open()
+        connections = self._connections(topics) if topics else self._reader.connections
+        try:
+            for connection, log_t_ns, raw in self._reader.messages(connections=connections):
+                yield connection.topic, connection.msgtype, log_t_ns, bytes(raw)
+        except (ReaderError, OSError) as err:
+            raise DatasetError(f'{self.path}: bag is damaged or truncated ({err})') from err
+
+    def deserialize(self, raw, msgtype):
+        """Return the rosbags message of one raw_messages() item (Jazzy type store)."""
+        return jazzy_typestore().deserialize_cdr(raw, msgtype)
+
     def _decode(self, store, connection, raw, number, log_t_ns, last_stamp):
         topic = connection.topic
         where = f'{self.path}: topic {topic} message #{number} (t={log_t_ns} ns)'

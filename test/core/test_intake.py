@@ -56,12 +56,18 @@ def imu(enc, t_ns, gyro=(0.0, 0.0, 0.0)):
 
 
 def test_images_wait_for_camera_info_and_a_long_wait_is_warned(intake, enc):
+    intake.clock.t_ns += 60 * S  # a camera that starts late is no camera_info problem
     assert intake.image(image(enc, 99 * S)) is None
+    assert intake.warnings == []
     intake.clock.t_ns += 6 * S
     assert intake.image(image(enc, 100 * S)) is None
-    assert intake.skipped['image before camera_info'] == 2
-    assert 'no camera_info for 6 s' in intake.warnings[-1]
+    assert intake.skipped['image before camera_info'] == 1  # the newest one waits
+    assert 'images for 6 s and no camera_info yet' in intake.warnings[-1]
+    assert intake.release_waiting() is None  # still no camera_info
     intake.camera_info(enc.camera_info(0, INTRINSICS))
+    waited = intake.release_waiting()
+    assert isinstance(waited, ImageFrame) and waited.t_ns == 100 * S
+    assert intake.release_waiting() is None
     assert isinstance(intake.image(image(enc, 101 * S)), ImageFrame)
 
 

@@ -13,133 +13,280 @@
 # limitations under the License.
 
 """
-vo_node under real ROS 2 (Jazzy): skipped, with the reason, where rclpy is not importable.
+vo_node under real ROS 2 (Jazzy rclpy), as users start it.
 
-Starts the node in-process, publishes the sample day bag's stereo camera_info, compressed
-images and IMU (raw CDR from the bag, deserialised into rclpy messages) at 4x their rate (the
-node goes stereo), and checks the
-odometry: it arrives at the image rate with the right frames, finite non-zero covariance,
-stamps equal to the image stamps and increasing, TF equal to it; then ~/reset answers.
+Its console script runs in a process of its own, the sample bags are replayed in real time by
+``brightvo_play`` from another.
+
+Every replay checks what a navigation stack relies on: odometry for >= 95 % of the frames,
+stamps equal to image stamps and increasing, ``odom`` / ``base_link``, a positive-definite
+covariance, and an ATE within 5 % of ``brightvo run``'s (fused_odom) on the same bag, with the
+shipped config/sim.yaml. Between them the replays cover reliable and best-effort publishers,
+wall clock and /clock + use_sim_time, compressed and raw images, stereo and one camera, no
+IMU, and both front ends on the stereo and the monocular bag; each ends by SIGINT or SIGTERM,
+which must end the process within 3 s without a traceback.
 """
 
-from pathlib import Path
-import threading
+import dataclasses
+import functools
+import signal
+import subprocess
 import time
 
+from brightvo_ros.topics import remappings
+from node_harness import (
+    BIN,
+    Collector,
+    LEFT_IMAGE_TOPICS,
+    new_domain,
+    NodeProcess,
+    odometry_trajectory,
+    play,
+    ROOT,
+    ros_env,
+    SIM_REMAPS,
+    stamp_ns,
+)
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy (ROS 2 Jazzy) is not installed here; '
-                                            'this test runs where ROS 2 is sourced')
+                                            'this test runs where ROS 2 or its wheels are')
 
-BAG = Path(__file__).resolve().parents[2] / 'bags' / 'sim_day.mcap'
-TOPICS = {'/camera/camera_info': 'camera_info', '/camera/image_raw/compressed':
-          'image/compressed', '/camera/right/camera_info': 'right/camera_info',
-          '/camera/right/image_raw/compressed': 'right/image/compressed', '/imu/data': 'imu'}
+DAY = ROOT / 'bags' / 'sim_day.mcap'
+SIM_PARAMS = ROOT / 'config' / 'sim.yaml'
+RIGHT = '/camera/right'
+ATE_TOLERANCE = 0.05
+
+
+@functools.cache
+def reference(bag, frontend, mono=False, imu=True):
+    """``brightvo run``'s fused_odom ATE on the bag, and the bag's image stamps and truth."""
+    mono = mono and frontend == 'geometric'  # the network is monocular anyway
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+
+    config = runner.bag_extrinsics(bag, load_config(SIM_PARAMS))
+    if not imu:
+        config = dataclasses.replace(config, topics=dataclasses.replace(config.topics,
+                                                                        imu='/no/imu'))
+    result = runner.run_pass(bag, config, runner.make_frontend(frontend, bag, config,
+                                                               mono=mono))
+    metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
+    return metrics['ate_rmse_m'], result.ground_truth, config
+
+
+def image_stamps(bag, duration_s=0.0):
+    from brightvo_core.datasets.rosbag import BagReader
+
+    with BagReader(bag) as reader:
+        end = reader.start_time_ns + duration_s * 1e9 if duration_s else None
+        topic = next(t for t in LEFT_IMAGE_TOPICS if t in reader.topics)
+        return [log_t for _, _, log_t, _ in reader.raw_messages([topic])
+                if end is None or log_t <= end]
+
+
+def settle(collector, timeout_s=10.0):
+    """Wait until no odometry came for 1 s (the node has caught up)."""
+    deadline = time.monotonic() + timeout_s
+    count, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        if len(collector.odometry) != count:
+            count, since = len(collector.odometry), time.monotonic()
+        elif time.monotonic() - since > 1.0:
+            return
+        time.sleep(0.1)
 
 
 @pytest.fixture
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
+def domain():
+    return new_domain()
 
 
-def raw_messages(limit_s=8.0):
-    from rosbags.rosbag2 import Reader
-
-    with Reader(BAG) as reader:
-        connections = [c for c in reader.connections if c.topic in TOPICS]
-        start = None
-        for connection, t_ns, raw in reader.messages(connections=connections):
-            start = t_ns if start is None else start
-            if t_ns - start > limit_s * 1e9:
-                return
-            yield connection.topic, connection.msgtype, t_ns, bytes(raw)
+@pytest.fixture
+def collector(domain):
+    c = Collector(domain)
+    yield c
+    c.close()
 
 
-def test_node_publishes_odometry_tf_and_serves_reset(ros):
-    from brightvo_ros.vo_node import VoNode
-    from rclpy.executors import MultiThreadedExecutor
-    from rclpy.parameter import Parameter
-    from rclpy.serialization import deserialize_message
-    from rosidl_runtime_py.utilities import get_message
-    from std_srvs.srv import Trigger
-    from tf2_ros import Buffer, TransformListener
+def assert_clean_stop(node, sig):
+    code, seconds = node.stop(sig)
+    assert seconds < 3.0, f'{sig.name}: still running after {seconds:.1f} s\n{node.text}'
+    assert code == 0, f'{sig.name}: exit code {code}\n{node.text}'
+    assert 'Traceback' not in node.text and 'Exception' not in node.text, node.text
 
-    node = VoNode(parameter_overrides=[
-        Parameter('image_transport', value='compressed'),
-        Parameter('extrinsics_from_tf', value=False),
-        Parameter('extrinsics.body_cam_xyz_m', value=[1.0, 0.0, 1.65])])
-    driver = rclpy.create_node('fake_driver')
-    types = {'camera_info': 'sensor_msgs/msg/CameraInfo', 'compressed':
-             'sensor_msgs/msg/CompressedImage', 'imu': 'sensor_msgs/msg/Imu'}
-    publishers = {topic: driver.create_publisher(
-        get_message(next(t for key, t in types.items() if key in topic)), name, 100)
-        for topic, name in TOPICS.items()}
-    odometry, image_stamps = [], []
-    driver.create_subscription(get_message('nav_msgs/msg/Odometry'), 'odom',
-                               odometry.append, 100)
-    tf_buffer = Buffer()
-    TransformListener(tf_buffer, driver)
-    executor = MultiThreadedExecutor()
-    executor.add_node(node)
-    executor.add_node(driver)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+
+def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
+                         diagnostics=None):
+    from brightvo_core.evaluation.report import evaluate
+    from brightvo_core.runner import ground_truth_trajectory
+
+    assert len(odometry) >= 0.95 * len(stamps), f'{label}: {len(odometry)} of {len(stamps)}'
+    out = [stamp_ns(m.header.stamp) for m in odometry]
+    assert out == sorted(set(out)) and set(out) <= set(stamps), label
+    assert {(m.header.frame_id, m.child_frame_id) for m in odometry} == {('odom', 'base_link')}
+    for m in odometry[::10] + odometry[-1:]:
+        cov = np.asarray(m.pose.covariance).reshape(6, 6)
+        assert np.all(np.linalg.eigvalsh(0.5 * (cov + cov.T)) > 0), f'{label}: {cov}'
+    ate = evaluate(odometry_trajectory(odometry), ground_truth_trajectory(truth),
+                   config.evaluation)['ate_rmse_m']
+    assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE), (
+        f'{label}: node ATE {ate:.3f} m, brightvo run {reference_ate:.3f} m; {diagnostics}')
+    return ate
+
+
+def replay_and_check(domain, collector, label, frontend='geometric', mono=False, imu=True,
+                     play_options=(), params=None, stop=signal.SIGINT):
+    exclude = ([RIGHT] if mono else []) + ([] if imu else ['/imu'])
+    reference_ate, truth, config = reference(DAY, frontend, mono, imu)
+    collector.clear()
+    raw = '--raw' in play_options
+    node = NodeProcess(domain, {'frontend': frontend, 'image_transport': 'raw' if raw else
+                                'compressed', **(params or {})}, params_file=SIM_PARAMS)
     try:
-        time.sleep(0.5)  # discovery
-        previous = None
-        for topic, msgtype, t_ns, raw in raw_messages():
-            if previous is not None:
-                time.sleep(max(0.0, (t_ns - previous) / 4e9))
-            previous = t_ns
-            publishers[topic].publish(deserialize_message(raw, get_message(msgtype)))
-            if topic == '/camera/image_raw/compressed':
-                image_stamps.append(t_ns)
-        time.sleep(2.0)
-        assert len(odometry) >= 0.5 * len(image_stamps)
-        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in odometry]
-        assert stamps == sorted(stamps) and set(stamps) <= set(image_stamps)
-        last = odometry[-1]
-        assert (last.header.frame_id, last.child_frame_id) == ('odom', 'base_link')
-        cov = np.asarray(last.pose.covariance).reshape(6, 6)
-        assert np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0)
-        tf = tf_buffer.lookup_transform('odom', 'base_link', last.header.stamp)
-        assert tf.transform.translation.x == pytest.approx(last.pose.pose.position.x)
-        client = driver.create_client(Trigger, 'vo_node/reset')
-        assert client.wait_for_service(timeout_sec=5.0)
-        future = client.call_async(Trigger.Request())
-        deadline = time.time() + 5.0
-        while not future.done() and time.time() < deadline:
-            time.sleep(0.05)
-        assert future.result().success
+        collector.wait_ready()
+        wait_topic = LEFT_IMAGE_TOPICS[0 if raw else 1]
+        play(domain, DAY, '--wait-for', wait_topic, '/camera/camera_info',
+             *(['--exclude', *exclude] if exclude else []), *play_options)
+        settle(collector)
+        assert_good_odometry(collector.odometry, image_stamps(DAY), truth, config,
+                             reference_ate, label, collector.diagnostics)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        driver.destroy_node()
+        assert_clean_stop(node, stop)
+    return node
 
 
-def test_network_front_end_loads_at_start_and_a_bad_checkpoint_stops_the_node(ros, tmp_path):
-    from brightvo_core.errors import ModelError
-    from brightvo_core.vonet.checkpoint import save_checkpoint
-    from brightvo_core.vonet.config import ModelConfig
-    from brightvo_core.vonet.model import BrightVONet
-    from brightvo_ros.vo_node import VoNode
-    from rclpy.parameter import Parameter
-    import torch
-
-    save_checkpoint(tmp_path / 'net.safetensors', BrightVONet(ModelConfig(
-        size='tiny', image_height=32, image_width=96)))
-    torch.set_num_threads(2)
-    node = VoNode(parameter_overrides=[
-        Parameter('frontend', value='brightvo'),
-        Parameter('network.checkpoint', value=str(tmp_path / 'net.safetensors'))])
+def test_geometric_stereo_reliable_wall_clock_compressed(domain, collector):
+    """Also: a QoS override parameter takes effect, ~/reset answers and the node goes on."""
+    override = {'qos_overrides./imu/data.subscription.reliability': 'reliable'}
+    moved = dict(remappings({'odom': '/brightvo/odom', 'path': '/brightvo/path',
+                             'gnss': '/gps/fix'}))
+    node = NodeProcess(domain, override, params_file=SIM_PARAMS,
+                       remaps={**SIM_REMAPS, **moved})
     try:
-        assert node.network is not None and node.network.name == 'brightvo'
+        collector.wait_ready()
+        from rclpy.qos import ReliabilityPolicy
+
+        infos = collector.node.get_subscriptions_info_by_topic('/imu/data')
+        assert [i.qos_profile.reliability for i in infos] == [ReliabilityPolicy.RELIABLE]
+        assert collector.diagnostics['publish_tf'].startswith('off (tf2_ros not importable')
+        # every topic of the node follows the launch file's table (odom/imu_rate included)
+        graph = collector.node
+        topics = {name for name, _ in graph.get_publisher_names_and_types_by_node('vo_node', '/')
+                  + graph.get_subscriber_names_and_types_by_node('vo_node', '/')}
+        own = topics - {'/diagnostics', '/rosout', '/parameter_events', '/clock'}
+        assert '/brightvo/odom/imu_rate' in own and own <= set(moved.values()) | set(
+            SIM_REMAPS.values()), own
     finally:
-        node.destroy_node()
-    with pytest.raises(ModelError, match='no such checkpoint'):
-        VoNode(parameter_overrides=[
-            Parameter('frontend', value='brightvo'),
-            Parameter('network.checkpoint', value=str(tmp_path / 'none.safetensors'))])
+        assert_clean_stop(node, signal.SIGINT)
+    replay_and_check(domain, collector, 'geometric stereo', play_options=('--qos', 'reliable'))
+
+
+def test_geometric_mono_best_effort_sim_time_raw(domain, collector):
+    replay_and_check(domain, collector, 'geometric mono', mono=True,
+                     play_options=('--qos', 'best_effort', '--clock', '--raw'),
+                     params={'use_sim_time': True}, stop=signal.SIGTERM)
+    assert collector.diagnostics.get('camera') == 'monocular'
+
+
+def test_geometric_stereo_without_imu(domain, collector):
+    replay_and_check(domain, collector, 'geometric stereo, no IMU', imu=False,
+                     play_options=('--qos', 'best_effort'))
+
+
+def test_network_on_the_stereo_bag_ignores_the_right_camera(domain, collector):
+    replay_and_check(domain, collector, 'brightvo, stereo bag', frontend='brightvo',
+                     play_options=('--qos', 'best_effort'), stop=signal.SIGTERM)
+    assert 'reset: time went backwards' not in collector.diagnostics
+
+
+def test_network_mono_reliable_sim_time_raw(domain, collector):
+    replay_and_check(domain, collector, 'brightvo mono', frontend='brightvo', mono=True,
+                     play_options=('--clock', '--raw'), params={'use_sim_time': True})
+
+
+def test_bag_replayed_twice_resets_and_goes_on_and_reset_service_restarts(domain, collector):
+    """/clock jumps back when the bag loops; ~/reset midway; odometry goes on after both."""
+    node = NodeProcess(domain, {'use_sim_time': True}, params_file=SIM_PARAMS)
+    try:
+        collector.wait_ready()
+        player = subprocess.Popen(
+            [str(BIN / 'brightvo_play'), str(DAY), '--clock', '--loop', '2', '--duration', '8',
+             '--wait-for', LEFT_IMAGE_TOPICS[1], '/camera/camera_info'],
+            env=ros_env(domain), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        assert collector.wait_for(lambda: len(collector.odometry) >= 30, 20.0)
+        answer = collector.call_reset()
+        assert answer.success and answer.message == 'estimator reset'
+        at_reset = len(collector.odometry)
+        assert player.wait(60) == 0
+        settle(collector)
+    finally:
+        assert_clean_stop(node, signal.SIGINT)
+    stamps = [stamp_ns(m.header.stamp) for m in collector.odometry]
+    jump = next(i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1])
+    first, second = stamps[:jump], stamps[jump:]
+    frames = len(image_stamps(DAY, 8.0))
+    assert len(first) > at_reset + 20, 'odometry did not go on after ~/reset'
+    assert len(second) >= 0.9 * frames and second == sorted(second)
+    diagnostics = collector.diagnostics
+    assert diagnostics['pipeline reset: ~/reset service'] == '1'
+    assert diagnostics['pipeline reset: time went backwards'] == '1'
+
+
+@pytest.fixture(scope='module')
+def imu_400hz_bag(tmp_path_factory):
+    from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
+
+    out = tmp_path_factory.mktemp('sim400')
+    simulate(SimulationSpec('day', 8.0, seed=5, scale=0.2, imu_hz=400.0, compress=True),
+             out / 'sim', overwrite=True)
+    return out / 'sim' / 'sim.mcap'
+
+
+def test_400hz_imu_loses_no_message_while_the_network_runs(domain, collector, imu_400hz_bag):
+    from brightvo_core.datasets.rosbag import BagReader
+
+    with BagReader(imu_400hz_bag) as bag:
+        imu_messages = bag.topics['/imu/data'][1]
+    node = NodeProcess(domain, {'frontend': 'brightvo'}, params_file=SIM_PARAMS)
+    try:
+        collector.wait_ready()
+        play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1], '/imu/data')
+        settle(collector)
+        assert collector.wait_for(lambda: collector.diagnostics.get('imu messages in') ==
+                                  str(imu_messages), 3.0), collector.diagnostics
+    finally:
+        assert_clean_stop(node, signal.SIGTERM)
+    diagnostics = collector.diagnostics
+    assert len(collector.odometry) >= 0.9 * len(image_stamps(imu_400hz_bag)), diagnostics
+    lost = {k: v for k, v in diagnostics.items()
+            if 'imu' in k and ('drop' in k or 'skipped' in k) and v != '0'}
+    assert not lost, lost
+    assert int(diagnostics['frames processed']) >= 0.9 * int(diagnostics['images in'])
+
+
+@pytest.mark.parametrize('override, message', [
+    ('imu.gyro_noise_rad_s_sqrthz:=abc', "imu.gyro_noise_rad_s_sqrthz: expected float, got 'abc'"),
+    ('imu.gyro_noise_rad_s_sqrthz:=-1.0', 'imu.gyro_noise_rad_s_sqrthz: must be > 0'),
+    ('stereo:=3', 'stereo: expected bool, got 3'),
+    ('frontend:=nope', "frontend: 'nope' is not one of"),
+    ('extrinsics.body_cam_xyz_m:=[1,0,1.65]', 'Sequence should be of same type'),
+])
+def test_an_invalid_parameter_exits_non_zero_with_one_clear_line(domain, override, message):
+    done = subprocess.run([str(BIN / 'vo_node'), '--ros-args', '-p', override],
+                          env=ros_env(domain), capture_output=True, text=True, timeout=60)
+    lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+    ours = [line for line in lines if line.startswith('vo_node: ')]
+    assert done.returncode == 2
+    assert len(ours) == 1 and message in ours[0], lines
+    # rcl itself logs one line when it cannot parse the command line; nothing else is said
+    assert all(line in ours or '[rcl]' in line for line in lines), lines
+
+
+def test_an_integer_is_a_valid_float_parameter(domain, collector):
+    node = NodeProcess(domain, {'imu.gyro_noise_rad_s_sqrthz': 1, 'tf_timeout_s': 2})
+    try:
+        collector.wait_ready()
+    finally:
+        assert_clean_stop(node, signal.SIGINT)

@@ -87,6 +87,8 @@ class SimulationSpec:
             raise DatasetError(f'duration {self.duration_s} s outside 1..3600 s')
         if not (0.1 <= self.scale <= 1.0):
             raise DatasetError(f'scale {self.scale} outside 0.1..1')
+        if not (self.camera_hz <= self.imu_hz <= 2000.0):
+            raise DatasetError(f'IMU rate {self.imu_hz} Hz outside camera rate..2000 Hz')
         return self
 
     @property

@@ -157,7 +157,7 @@ def test_converted_kitti_runs_camera_only(kitti_head, tmp_path, capsys):
     assert main(['run', str(bag), '--out', str(tmp_path / 'run')]) == 0
     assert 'no IMU samples' in capsys.readouterr().out
     metrics = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
-    assert metrics['fused']['n_poses'] >= 35  # stereo VO chaining after the 1 s IMU wait
+    assert metrics['fused']['n_poses'] >= 49  # stereo VO chaining from the first frame pair
     assert metrics['fused']['ate_rmse_m'] < 5.0  # 5 s of highway at ~20 m/s
 
 
