@@ -15,14 +15,16 @@
 """
 vo_node soak: a long simulated drive through the node, for memory growth and IMU loss.
 
-    python benchmarks/node_soak.py --duration 3600 --rate 4 --out runs/soak
+    python benchmarks/node_soak.py --duration 600 --loops 6 --rate 4 --out runs/soak
 
 Simulates one drive (monocular, small images, 200 Hz IMU; kept in OUT for the next run),
-starts vo_node as users do and replays the drive into it faster than real time, sampling the
-node's resident memory every few seconds. Prints the median RSS of the first and the last
-quarter of the sensor time and their ratio (goal: within 10 %), the IMU messages published
-against those the node counted (goal: none lost), frames dropped, and writes soak.png (RSS over
-sensor time) and soak.json.
+starts vo_node as users do and replays the drive into it ``--loops`` times (the clock jumps
+back at each loop and the estimator resets, as on a looped bag) faster than real time,
+sampling the node's resident memory every few seconds. The simulator's world map grows with
+the drive's extent (a 3600 s drive needs more than 15 GB), hence loops of a shorter one.
+Prints the median RSS of the first and the last quarter of the sensor time and their ratio
+(goal: within 10 %), the IMU messages published against those the node counted (goal: none
+lost), frames dropped, and writes soak.png (RSS over sensor time) and soak.json.
 """
 
 import argparse
@@ -90,7 +92,7 @@ class MemorySampler:
         self._thread.join()
 
 
-def soak(bag, frontend, rate, period_s):
+def soak(bag, frontend, rate, period_s, loops):
     from brightvo_core.datasets.rosbag import BagReader
     from brightvo_ros.play import Player, PlayOptions
 
@@ -103,13 +105,17 @@ def soak(bag, frontend, rate, period_s):
     try:
         collector.wait_ready()
         with BagReader(bag) as reader, MemorySampler(node.process.pid, period_s) as memory:
-            start_ns = reader.start_time_ns
+            start_ns, duration_s = reader.start_time_ns, reader.duration_ns * 1e-9
+            loop = [0, 0.0]  # loops done, the last stamp's offset
 
             def on_publish(topic, t_ns):
-                memory.sensor_s = (t_ns - start_ns) * 1e-9
+                offset = (t_ns - start_ns) * 1e-9
+                loop[0] += offset < loop[1] - 1.0  # the stamps went back: the next loop
+                loop[1] = offset
+                memory.sensor_s = loop[0] * duration_s + offset
                 imu_published[0] += topic == '/imu/data'
 
-            player = Player(collector.node, bag, PlayOptions(rate=rate, wait_for=(
+            player = Player(collector.node, bag, PlayOptions(rate=rate, loops=loops, wait_for=(
                 '/camera/image_raw/compressed', '/imu/data')), on_publish=on_publish,
                 log=lambda line: print(line, file=sys.stderr))
             player.prepare(reader.topics)
@@ -161,7 +167,9 @@ def main(argv=None):
     from brightvo_core.fileio import write_text_atomic
 
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=3600.0, help='sensor seconds')
+    parser.add_argument('--duration', type=float, default=600.0,
+                        help='seconds of the simulated drive (default 600)')
+    parser.add_argument('--loops', type=int, default=6, help='replays of it (default 6)')
     parser.add_argument('--rate', type=float, default=4.0, help='replay rate (default 4)')
     parser.add_argument('--scale', type=float, default=0.2, help='image scale (default 0.2)')
     parser.add_argument('--frontend', default='geometric')
@@ -171,7 +179,8 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bag = simulated_drive(out, args.duration, args.scale)
-    samples, imu_published, diagnostics = soak(bag, args.frontend, args.rate, args.period)
+    samples, imu_published, diagnostics = soak(bag, args.frontend, args.rate, args.period,
+                                               args.loops)
     summary = summarise(samples, imu_published, diagnostics, args.rate)
     write_text_atomic(out / 'soak.json', json.dumps(
         {'summary': summary, 'diagnostics': diagnostics, 'samples': samples}, indent=1) + '\n')

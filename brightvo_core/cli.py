@@ -142,7 +142,8 @@ def cmd_simulate(args):
 
     spec = SimulationSpec(args.condition, args.duration, args.seed, args.scale,
                           imu_hz=args.imu_hz, compress=args.compress,
-                          gnss_hz=args.gnss_hz).validate()
+                          gnss_hz=args.gnss_hz, imu_offset_ms=args.imu_offset_ms,
+                          imu_jitter_ms=args.imu_jitter_ms).validate()
     total = int(spec.duration_s * spec.camera_hz)
     with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
         summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
@@ -167,6 +168,10 @@ def add_simulate(sub):
     p.add_argument('--compress', action='store_true', help='PNG CompressedImage in the bag')
     p.add_argument('--imu-hz', type=float, default=SimulationSpec.imu_hz,
                    help=f'IMU rate (default {SimulationSpec.imu_hz:.0f} Hz)')
+    p.add_argument('--imu-offset-ms', type=float, default=0.0,
+                   help='IMU stamps on their own clock: IMU minus camera stamp (fault)')
+    p.add_argument('--imu-jitter-ms', type=float, default=0.0,
+                   help='uniform jitter of each IMU stamp, below half a sample (fault)')
     p.add_argument('--gnss-hz', type=float, default=0.0,
                    help='also write NavSatFix at this rate (0.5 m noise; default off)')
     p.add_argument('--out', required=True, help='output folder')
@@ -256,6 +261,7 @@ def cmd_convert(args):
     from brightvo_core.datasets.kitti import KittiSequence
     from tqdm import tqdm
 
+    topics = None
     if args.dataset == 'kitti':
         sequence = KittiSequence(args.odometry, args.sequence, args.camera)
         if args.raw:
@@ -263,13 +269,17 @@ def cmd_convert(args):
 
             sequence = KittiOdometryWithRaw(sequence, args.raw)
     elif args.dataset == 'euroc':
-        from brightvo_core.datasets.euroc import EurocSequence
+        import dataclasses
+
+        from brightvo_core.config import TopicsConfig
+        from brightvo_core.datasets.euroc import EurocSequence, TOPICS
 
         sequence = EurocSequence(args.mav0)
+        topics = dataclasses.replace(TopicsConfig(), **TOPICS)
     else:
         sequence = KittiSequence(args.root, args.sequence, 0)
     with tqdm(total=len(sequence), unit='frame', desc=f'convert {args.dataset}') as bar:
-        counts = convert_sequence(sequence, args.out, compress=args.compress,
+        counts = convert_sequence(sequence, args.out, topics, compress=args.compress,
                                   overwrite=args.overwrite,
                                   progress=lambda n: bar.update(n - bar.n))
     print(f'{args.out}: ' + ', '.join(f'{topic} {n}' for topic, n in sorted(counts.items())))

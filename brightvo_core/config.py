@@ -130,12 +130,22 @@ class ImuConfig:
     max_accel_m_s2: float = 160.0
     # a longer silence between two samples is an IMU gap: that keyframe goes without IMU
     max_gap_s: float = 0.1
+    # the IMU's stamps minus the camera's for the same instant (its own clock, a driver's
+    # fixed latency): IMU stamps are moved by this onto the camera's clock
+    time_offset_s: float = 0.0
+    # how long (arrival time) an image waits for the IMU to cover its stamp before it goes
+    # on without (counted): bounds the latency a stalled IMU adds. A healthy one covers the
+    # image within a sample period; 50 ms was too short on a loaded 2-core machine
+    max_wait_s: float = 0.1
 
     def validate(self):
-        _check_positive('imu', self, [f.name for f in dataclasses.fields(self)
-                                      if f.name != 'reorder_window_s'])
-        if self.reorder_window_s < 0:
-            raise ConfigError('imu.reorder_window_s: must be >= 0')
+        _check_positive('imu', self, [f.name for f in dataclasses.fields(self) if f.name not in
+                                      ('reorder_window_s', 'time_offset_s', 'max_wait_s')])
+        if self.reorder_window_s < 0 or self.max_wait_s < 0:
+            raise ConfigError('imu.reorder_window_s and imu.max_wait_s: must be >= 0')
+        if abs(self.time_offset_s) > 1.0:
+            raise ConfigError(f'imu.time_offset_s: {self.time_offset_s} s is not a clock '
+                              'offset between two sensors of one robot (|offset| <= 1 s)')
 
 
 @dataclass(frozen=True)

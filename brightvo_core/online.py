@@ -15,11 +15,12 @@
 """
 OnlineEstimator: the VioPipeline for live sensor streams (what the ROS node wraps).
 
-Callbacks stay thin and never wait for the network: IMU samples go into a queue and images
-into a short queue (PENDING_FRAMES); the worker takes the oldest frame, feeds the queued IMU
-first, runs the pipeline and hands each StateEstimate to the ``on_state`` callback. When frames
-arrive faster than the pipeline, the oldest pending frame is dropped and counted: latency stays
-bounded, nothing queues without limit. Bad input is counted by reason, never raised.
+Callbacks stay thin and never wait for the network: every message goes into one queue in
+arrival order; the worker takes what has queued, passes it through the SensorSync (the same
+ingest path ``brightvo run`` uses: an image waits until the IMU covers it, bounded), feeds the
+pipeline and hands each StateEstimate to the ``on_state`` callback. At most PENDING_FRAMES
+images queue: when frames arrive faster than the pipeline, the oldest is dropped and counted,
+so latency stays bounded and nothing queues without limit. Bad input is counted, never raised.
 """
 
 import collections
@@ -29,33 +30,44 @@ import time
 
 from brightvo_core.backend.propagation import ImuPropagator
 from brightvo_core.pipeline import VioPipeline
+from brightvo_core.sync import GNSS, IMAGE, IMU, SensorSync
 
 LOG = logging.getLogger(__name__)
 _IMU_QUEUE = 20_000  # 50 s at 400 Hz: far more than one forward pass ever needs
-_IMU_WAIT_S = 0.05
 # two frames may wait: one slow pass (a GC pause, a busy core) costs latency, not a frame;
 # a pipeline slower than the camera on average still drops, so latency stays bounded
 PENDING_FRAMES = 2
+_IDLE_WAIT_S = 0.1
+_SYNC_WAIT_S = 0.005  # while an image waits for its IMU: how often its wait is checked
 
 
 class OnlineEstimator:
-    """Thread-safe front door; ``start()`` the worker, ``stop()`` it on shutdown."""
+    """
+    Thread-safe front door; ``start()`` the worker (or ``run()`` it here), ``stop()`` it.
 
-    def __init__(self, config, frontend, on_state):
+    ``now_ns``: the arrival clock that bounds how long an image waits for its IMU
+    (monotonic time by default; a replay in tests passes the bag's log time).
+    """
+
+    def __init__(self, config, frontend, on_state, now_ns=time.monotonic_ns):
         self.pipeline = VioPipeline(config, frontend)
+        self.sync = SensorSync(config.imu)
         self.on_state = on_state
+        self.now_ns = now_ns
         self.propagator = ImuPropagator(self.pipeline.smoother.pim_params)
         self.counters = collections.Counter()
         self.latency_ms = collections.deque(maxlen=200)
-        self._imu = collections.deque(maxlen=_IMU_QUEUE)
-        self._gnss = collections.deque(maxlen=100)
-        self._frames = collections.deque()
+        self._queue = collections.deque()  # (kind, value, arrival_ns)
+        self._queued = collections.Counter()  # per kind
+        self._received_s = {}  # image stamp -> perf_counter at arrival, for latency
         self._lock = threading.Condition()
         self._reset_reason = None
+        self._flush = False
+        self._busy = False
+        self._wake_on_imu = False
         self._running = None  # None: not begun; True: working; False: stopped
         self._keep_going = lambda: True
         self._thread = None
-        self._last_image_ns = None
 
     # --- callbacks (any thread) -------------------------------------------------------------
     def add_imu(self, sample, propagate=True):
@@ -66,28 +78,43 @@ class OnlineEstimator:
         then resumes from the next keyframe.
         """
         with self._lock:
-            if len(self._imu) == self._imu.maxlen:
+            if self._queued[IMU] >= _IMU_QUEUE:
                 self.counters['imu dropped (queue full)'] += 1
-            self._imu.append(sample)
-            self.counters['imu in'] += 1
+            else:
+                self._put(IMU, sample)
+                self.counters['imu in'] += 1
+                if self._wake_on_imu:  # an image waits for this sample
+                    self._lock.notify()
         if not propagate:
             self.propagator.suspend()
             return None
-        return self.propagator.add(sample)
+        return self.propagator.add(self.sync.camera_clock(sample))
 
     def add_gnss(self, fix):
         with self._lock:
-            self._gnss.append(fix)
+            self._put(GNSS, fix)
 
     def add_image(self, frame):
         """Offer a frame; with the queue full the oldest waiting one is dropped (counted)."""
         with self._lock:
-            if len(self._frames) >= PENDING_FRAMES:
-                self._frames.popleft()
-                self.counters['frames dropped (busy)'] += 1
-            self._frames.append((frame, time.perf_counter()))
+            if self._queued[IMAGE] >= PENDING_FRAMES:
+                self._drop_oldest_image()
+            self._put(IMAGE, frame)
+            self._received_s[frame.t_ns] = time.perf_counter()
             self.counters['frames in'] += 1
             self._lock.notify()
+
+    def _put(self, kind, value):
+        self._queue.append((kind, value, self.now_ns()))
+        self._queued[kind] += 1
+
+    def _drop_oldest_image(self):
+        i = next(i for i, item in enumerate(self._queue) if item[0] == IMAGE)
+        frame = self._queue[i][1]
+        del self._queue[i]
+        self._queued[IMAGE] -= 1
+        self._received_s.pop(frame.t_ns, None)
+        self.counters['frames dropped (busy)'] += 1
 
     def count(self, reason):
         """Count a message the caller rejected (bad encoding, NaN, ...)."""
@@ -97,6 +124,12 @@ class OnlineEstimator:
     def reset(self, reason='requested'):
         with self._lock:
             self._reset_reason = reason
+            self._lock.notify()
+
+    def flush(self):
+        """End of the stream: images still waiting for IMU go on without it."""
+        with self._lock:
+            self._flush = True
             self._lock.notify()
 
     # --- worker -----------------------------------------------------------------------------
@@ -135,63 +168,54 @@ class OnlineEstimator:
             self._thread.join(timeout_s)
 
     def _next(self):
+        """Wait for work; returns (queued messages, reset reason, flush), or None to stop."""
         with self._lock:
-            while (self._running and not self._frames and self._reset_reason is None
-                   and self._keep_going()):
-                self._lock.wait(0.1)
+            self._busy = False
+            waiting = self.sync.waiting > 0
+            while (self._running and self._keep_going() and not self._queue
+                   and self._reset_reason is None and not self._flush):
+                self._lock.wait(_SYNC_WAIT_S if waiting else _IDLE_WAIT_S)
+                if waiting:
+                    break  # time passed: the waiting image may be due
             if not self._running or not self._keep_going():
                 self._running = False
-                return None, [], None
+                return None
+            batch = list(self._queue)
+            self._queue.clear()
+            self._queued.clear()
             reason, self._reset_reason = self._reset_reason, None
-            item = self._frames.popleft() if self._frames else None
-            imu = list(self._imu)
-            self._imu.clear()
-            return item, imu, reason
+            flush, self._flush = self._flush, False
+            self._busy = True
+            return batch, reason, flush
 
     def _work(self):
         while True:
-            item, imu, reason = self._next()
-            if item is None and reason is None and not self._running:
+            work = self._next()
+            if work is None:
                 return
+            batch, reason, flush = work
             if reason is not None:
                 self.pipeline.reset(reason)
-            for sample in imu:
-                self.pipeline.add_imu(sample)
-            self._drain_imu()  # and the GNSS fixes queued meanwhile
-            if item is not None:
-                self._process(*item)
-
-    def _drain_imu(self):
-        with self._lock:
-            imu = list(self._imu)
-            self._imu.clear()
-            gnss = list(self._gnss)
-            self._gnss.clear()
-        for sample in imu:
-            self.pipeline.add_imu(sample)
-        for fix in gnss:
-            self.pipeline.add_gnss(fix)
-
-    def _await_imu(self, frame):
-        """
-        Give the IMU a moment to cover the frame's stamp.
-
-        The sample just after the stamp usually arrives a few ms after the image; without it
-        the keyframe would go without IMU.
-        """
-        buffer = self.pipeline.imu
-        if not self.pipeline.uses_imu or buffer.newest_ns is None:
-            return
-        deadline = time.perf_counter() + _IMU_WAIT_S
-        while buffer.newest_ns < frame.t_ns and time.perf_counter() < deadline and self._running:
-            time.sleep(0.002)
-            self._drain_imu()
-        if buffer.newest_ns < frame.t_ns:
+            released = []
+            for kind, value, arrival_ns in batch:
+                released += self.sync.add(kind, value, arrival_ns)
+            released += self.sync.flush() if flush else self.sync.poll(self.now_ns())
+            for kind, value in released:
+                self._deliver(kind, value)
             with self._lock:
-                self.counters['frames before their IMU'] += 1
+                self._wake_on_imu = self.sync.waiting > 0
 
-    def _process(self, frame, received_s):
-        self._await_imu(frame)
+    def _deliver(self, kind, value):
+        if kind == IMU:
+            self.pipeline.add_imu(value)
+        elif kind == GNSS:
+            self.pipeline.add_gnss(value)
+        else:
+            self._process(value)
+
+    def _process(self, frame):
+        with self._lock:
+            received_s = self._received_s.pop(frame.t_ns, time.perf_counter())
         try:
             state = self.pipeline.add_image(frame)
         except Exception:  # never let one frame kill the estimator thread
@@ -211,13 +235,14 @@ class OnlineEstimator:
             self.on_state(state)
 
     def wait_idle(self, timeout_s=10.0):
-        """Block until no frame is pending (for tests and orderly shutdown)."""
+        """Block until the worker has taken everything queued (tests, orderly shutdown)."""
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             with self._lock:
-                if not self._frames:
+                if not self._queue and not self._busy and not self._flush:
                     return True
-            time.sleep(0.005)
+                self._lock.notify()  # IMU alone does not wake the worker: this does
+            time.sleep(0.0005)
         return False
 
     def diagnostics(self):
@@ -225,8 +250,11 @@ class OnlineEstimator:
         with self._lock:
             counters = dict(self.counters)
             latency = sorted(self.latency_ms)
-        status = {**counters, **{f'pipeline {k}': v for k, v in self.pipeline.counters.items()},
-                  **{f'imu {k}': v for k, v in self.pipeline.imu.counts.items()}}
+        status = dict(counters)
+        # the worker changes these meanwhile: dict() copies each in one step (under the GIL)
+        for prefix, source in (('pipeline', self.pipeline.counters),
+                               ('imu', self.pipeline.imu.counts), ('sync', self.sync.counters)):
+            status.update({f'{prefix} {k}': v for k, v in dict(source).items()})
         if latency:
             status['latency median ms'] = latency[len(latency) // 2]
             status['latency max ms'] = latency[-1]

@@ -23,6 +23,7 @@ are logged with their reason and counted; nothing here raises on bad sensor data
 
 import collections
 import logging
+import threading
 import time
 
 from brightvo_core.backend.gnss import GnssAligner
@@ -39,21 +40,30 @@ _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zer
 
 
 class StageTimings:
-    """Recent per-stage durations in ms (bounded, so memory stays flat)."""
+    """
+    Recent per-stage durations in ms (bounded, so memory stays flat).
+
+    Thread-safe: the node's diagnostics read them while the estimator records.
+    """
 
     def __init__(self):
         self._ms = collections.defaultdict(lambda: collections.deque(maxlen=_TIMING_HISTORY))
+        self._lock = threading.Lock()
 
     def record(self, stage, start_s):
-        self._ms[stage].append((time.perf_counter() - start_s) * 1e3)
+        with self._lock:
+            self._ms[stage].append((time.perf_counter() - start_s) * 1e3)
 
     def summary(self):
+        with self._lock:
+            stages = {stage: list(v) for stage, v in self._ms.items() if v}
         return {stage: {'median_ms': float(np.median(v)), 'p90_ms': float(np.percentile(v, 90)),
                         'p99_ms': float(np.percentile(v, 99)), 'n': len(v)}
-                for stage, v in self._ms.items() if v}
+                for stage, v in stages.items()}
 
     def values(self, stage):
-        return list(self._ms[stage])
+        with self._lock:
+            return list(self._ms[stage])
 
 
 class VioPipeline:

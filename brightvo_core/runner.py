@@ -38,6 +38,7 @@ from brightvo_core.fileio import write_text_atomic
 from brightvo_core.frontends.stereo import StereoPairing
 from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.pipeline import VioPipeline
+from brightvo_core.sync import GNSS, IMAGE, IMU, SensorSync
 from brightvo_core.types import CameraIntrinsics, GnssFix, ImageFrame, ImuSample, OdometrySample
 import numpy as np
 
@@ -111,7 +112,8 @@ def camera_intrinsics(path, topic, required=True):
             if not required:
                 return None
             raise BrightVOError(f'{path}: no {topic} (CameraInfo) topic; the geometric front '
-                                'end needs the intrinsics')
+                                'end needs the intrinsics (the bag has '
+                                f'{", ".join(sorted(bag.topics)) or "no topics"})')
         for message in bag.messages([topic]):
             if isinstance(message.value, CameraIntrinsics):
                 return message.value
@@ -175,22 +177,25 @@ def run_pass(path, config, frontend, progress=None):
         wanted = [t for t in (image_topic, right_topic, topics.imu, topics.gnss,
                               topics.ground_truth) if t in available]
         pairs = StereoPairing(right_topic is not None)
+        # the one ingest path (the node's too): arrival = the bag's log time
+        sync = SensorSync(config.imu, imu_expected=pipeline.uses_imu and topics.imu in available)
         try:
             for i, message in enumerate(bag.messages(wanted)):
-                value = message.value
+                value, arrival_ns = message.value, message.log_t_ns
+                released = []
                 if isinstance(value, ImuSample):
-                    pipeline.add_imu(value)
+                    released = sync.add(IMU, value, arrival_ns)
                 elif isinstance(value, ImageFrame):
                     for frame in pairs.add(value, message.topic == right_topic):
-                        state = pipeline.add_image(frame)
-                        if state is not None:
-                            states.append(state)
+                        released += sync.add(IMAGE, frame, arrival_ns)
                 elif isinstance(value, OdometrySample):
                     truth.append(value)
                 elif isinstance(value, GnssFix):
-                    pipeline.add_gnss(value)
+                    released = sync.add(GNSS, value, arrival_ns)
+                states += deliver(pipeline, released)
                 if progress:
                     progress(i + 1)
+            states += deliver(pipeline, sync.flush())
         except KeyboardInterrupt:
             interrupted = True
             LOG.warning('interrupted: writing what was estimated so far')
@@ -198,10 +203,26 @@ def run_pass(path, config, frontend, progress=None):
     elapsed = time.perf_counter() - start
     counters = dict(pipeline.counters)
     counters.update({f'imu {k}': v for k, v in pipeline.imu.counts.items()})
+    counters.update({f'sync {k}': v for k, v in sync.counters.items()})
     counters.update(pipeline.gnss.counters)
     counters['bad messages skipped'] = skipped
     return RunResult(config.backend.mode, states, truth, counters, pipeline.timings.summary(),
                      counters.get('frames', 0) / max(elapsed, 1e-9), interrupted)
+
+
+def deliver(pipeline, released):
+    """Hand SensorSync releases to the pipeline in order; returns the images' estimates."""
+    states = []
+    for kind, value in released:
+        if kind == IMU:
+            pipeline.add_imu(value)
+        elif kind == GNSS:
+            pipeline.add_gnss(value)
+        else:
+            state = pipeline.add_image(value)
+            if state is not None:
+                states.append(state)
+    return states
 
 
 def message_total(path, config):

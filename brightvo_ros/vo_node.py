@@ -295,6 +295,12 @@ class VoNode(Node):
         return values
 
     def _publish_diagnostics(self):
+        try:
+            self._publish(self.diag_pub, self._diagnostic_array())
+        except Exception as err:  # raised here, it would end the executor: every callback
+            self.get_logger().error(f'diagnostics failed: {err!r}', throttle_duration_sec=60.0)
+
+    def _diagnostic_array(self):
         status = DiagnosticStatus(name='brightvo: vo_node', hardware_id='brightvo')
         status.level = DiagnosticStatus.OK if self.estimator else DiagnosticStatus.WARN
         status.message = 'running' if self.estimator else 'waiting for camera_info and image'
@@ -303,7 +309,7 @@ class VoNode(Node):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
-        self._publish(self.diag_pub, array)
+        return array
 
     def run_estimator(self):
         """Work the estimator in the calling thread until rclpy shuts down (main() does)."""

@@ -42,7 +42,7 @@ def convert_sequence(sequence, out, topics=None, compress=False, overwrite=False
                      [(f.t_ns, topics.gnss, f) for f in getattr(sequence, 'gnss', list)()],
                      key=lambda item: (item[0], item[1]))
     with BagWriter(out, overwrite=overwrite) as bag:
-        _write_static(bag, sequence, topics, bool(imu))
+        _write_static(bag, sequence, topics, imu[0].frame_id if imu else None)
         next_imu = 0
         for i, (left, right) in enumerate(sequence.frames()):
             while next_imu < len(sensors) and sensors[next_imu][0] <= left.t_ns:
@@ -87,5 +87,6 @@ def _write_static(bag, sequence, topics, with_imu):
         tf.append(StampedTransform(t0, 'base_link', sequence.right_intrinsics.frame_id,
                                    T_bc @ T_left_right))
     if with_imu:
-        tf.append(StampedTransform(t0, 'base_link', 'imu', sequence.T_body_imu))
+        # under the frame the IMU messages name, or readers cannot find it
+        tf.append(StampedTransform(t0, 'base_link', with_imu, sequence.T_body_imu))
     bag.write(topics.tf_static, t0, bag.encoder.tf(tf))

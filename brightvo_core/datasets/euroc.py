@@ -75,6 +75,13 @@ def read_sensor_yaml(path):
         raise DatasetError(f'{path}: not valid YAML ({err})') from err
 
 
+# the topics of EuRoC's own ROS bags: `brightvo convert euroc` writes them too, so that
+# config/euroc.yaml reads both (the ground truth keeps the project's topic)
+TOPICS = {'image': '/cam0/image_raw', 'camera_info': '/cam0/camera_info',
+          'right_image': '/cam1/image_raw', 'right_camera_info': '/cam1/camera_info',
+          'imu': '/imu0'}
+
+
 class EurocSequence:
     """One ``mav0`` folder; the same reading interface as KittiSequence for the converter."""
 

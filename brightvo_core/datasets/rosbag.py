@@ -163,12 +163,16 @@ class BagReader:
         """
         Yield BagMessage for each message of a supported type, in bag time order.
 
-        ``topics``: the topics to read (all by default). A named topic missing from the bag is
-        an error; messages of types without a decoder are passed over.
+        ``topics``: the topics to read (all by default; ``[]`` reads none). A named topic
+        missing from the bag is an error; messages of types without a decoder are passed over.
         """
         self._check_open()
-        connections = self._connections(topics) if topics else self._reader.connections
+        # None: every topic; an empty list: none (not every topic, as it once was)
+        connections = (self._reader.connections if topics is None
+                       else self._connections(topics))
         connections = [c for c in connections if c.msgtype in DECODERS]
+        if not connections:
+            return  # rosbags reads every topic when given none
         store = jazzy_typestore()
         index, last_stamp = {}, {}
         try:
@@ -189,7 +193,11 @@ class BagReader:
         For a replay that republishes each message as recorded; ``topics`` as in messages().
         """
         self._check_open()
-        connections = self._connections(topics) if topics else self._reader.connections
+        # None: every topic; an empty list: none (not every topic, as it once was)
+        connections = (self._reader.connections if topics is None
+                       else self._connections(topics))
+        if not connections:
+            return  # rosbags reads every topic when given none
         try:
             for connection, log_t_ns, raw in self._reader.messages(connections=connections):
                 yield connection.topic, connection.msgtype, log_t_ns, bytes(raw)

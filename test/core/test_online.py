@@ -59,6 +59,8 @@ def replay_in_lockstep(seconds):
         else:
             online.add_image(item)
             online.wait_idle()
+    online.flush()  # the last image waits for IMU that never comes
+    online.wait_idle()
     return online, drive, states
 
 
@@ -89,6 +91,7 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
         else:
             online.add_image(item)
             time.sleep(0.025)
+    online.flush()
     online.wait_idle()
     online.stop()
     counters = online.diagnostics()
@@ -98,7 +101,7 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
     # IMU callbacks never wait for the 150 ms front end (they integrate one sample: ~0.1 ms,
     # more on a loaded machine)
     assert np.percentile(imu_call_ms, 99) < 50.0
-    assert max(online.latency_ms) < 1000.0  # bounded: at most one frame waits
+    assert max(online.latency_ms) < 1000.0  # bounded: at most two frames wait
     assert len(states) > 5
 
 
@@ -136,3 +139,44 @@ def test_imu_rate_states_follow_the_truth_between_keyframes():
     truth = np.linalg.norm(drive.motion.sample(np.array(stamps[-200:]) / 1e9).velocity_world_m_s,
                            axis=1)
     np.testing.assert_allclose(speed, truth, atol=0.2)
+
+
+def test_a_bag_fed_live_gives_the_trajectory_of_brightvo_run():
+    """One ingest path: the sample bag message by message through the OnlineEstimator."""
+    from pathlib import Path
+
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+    from brightvo_core.datasets.rosbag import BagReader
+    from brightvo_core.frontends.stereo import StereoPairing
+    from brightvo_core.types import ImageFrame
+
+    root = Path(__file__).resolve().parents[2]
+    bag = root / 'bags' / 'sim_day.mcap'
+    config = runner.bag_extrinsics(bag, load_config(root / 'config' / 'sim.yaml'))
+    frontend = runner.make_frontend('geometric', bag, config)
+    offline = runner.run_pass(bag, config, frontend).states
+
+    clock = [0]
+    states, on_state = collect()
+    online = OnlineEstimator(config, frontend, on_state, now_ns=lambda: clock[0])
+    online.start()
+    topics = config.topics
+    pairs = StereoPairing(True)
+    with BagReader(bag) as reader:
+        wanted = [topics.image + '/compressed', topics.right_image + '/compressed', topics.imu]
+        for message in reader.messages(wanted):
+            clock[0] = message.log_t_ns  # arrival = the bag's log time, as brightvo run has it
+            if isinstance(message.value, ImageFrame):
+                for frame in pairs.add(message.value, 'right' in message.topic):
+                    online.add_image(frame)
+            else:
+                online.add_imu(message.value, propagate=False)
+            online.wait_idle()
+    online.flush()
+    online.wait_idle()
+    online.stop()
+    assert len(states) == len(offline) >= 190
+    assert [s.t_ns for s in states] == [s.t_ns for s in offline]
+    for live, bag_state in zip(states, offline, strict=True):
+        np.testing.assert_allclose(live.T_odom_body, bag_state.T_odom_body, atol=1e-9)

@@ -47,16 +47,34 @@ class SmoothProfile:
         self.steps.append((float(start_s), float(duration_s), float(change)))
 
     def evaluate(self, t_s):
-        """Return (value, first derivative, second derivative) at times t_s (array)."""
+        """
+        Return (value, first derivative, second derivative) at times t_s (array).
+
+        Each step is evaluated only where it is changing; after it, its full change enters
+        through one cumulative sum. Linear in steps + times, so an hour-long drive (thousands
+        of steps, millions of grid times) takes seconds, not an hour.
+        """
         t = np.asarray(t_s, dtype=float)
-        value = np.full_like(t, self.base)
-        rate, accel = np.zeros_like(t), np.zeros_like(t)
+        flat = t.ravel()
+        order = np.argsort(flat, kind='stable')
+        ts = flat[order]
+        value, rate, accel = np.zeros_like(ts), np.zeros_like(ts), np.zeros_like(ts)
+        done = np.zeros(len(ts) + 1)  # changes of the steps that are over, by first index
         for t0, duration, change in self.steps:
-            s, ds, dds = smoothstep((t - t0) / duration)
-            value += change * s
-            rate += change * ds / duration
-            accel += change * dds / duration ** 2
-        return value, rate, accel
+            lo = np.searchsorted(ts, t0, 'left')
+            hi = np.searchsorted(ts, t0 + duration, 'right')
+            s, ds, dds = smoothstep((ts[lo:hi] - t0) / duration)
+            value[lo:hi] += change * s
+            rate[lo:hi] += change * ds / duration
+            accel[lo:hi] += change * dds / duration ** 2
+            done[hi] += change
+        value += self.base + np.cumsum(done)[:-1]
+        out = []
+        for sorted_values in (value, rate, accel):
+            unsorted = np.empty_like(sorted_values)
+            unsorted[order] = sorted_values
+            out.append(unsorted.reshape(t.shape))
+        return tuple(out)
 
     def value_at(self, t_s):
         return float(self.evaluate(np.array([t_s]))[0][0])

@@ -78,6 +78,10 @@ class SimulationSpec:
     compress: bool = False
     stereo: bool = True
     gnss_hz: float = 0.0  # > 0: NavSatFix of the antenna (at base_link) with 0.5 m noise
+    # real-sensor faults: the IMU stamps on its own clock (offset: IMU stamp minus the
+    # camera's for the same instant) with per-sample jitter; the truth is unchanged
+    imu_offset_ms: float = 0.0
+    imu_jitter_ms: float = 0.0
 
     def validate(self):
         if self.condition not in CONDITIONS:
@@ -89,6 +93,10 @@ class SimulationSpec:
             raise DatasetError(f'scale {self.scale} outside 0.1..1')
         if not (self.camera_hz <= self.imu_hz <= 2000.0):
             raise DatasetError(f'IMU rate {self.imu_hz} Hz outside camera rate..2000 Hz')
+        if abs(self.imu_offset_ms) > 500.0 or not (
+                0.0 <= self.imu_jitter_ms < 500.0 / self.imu_hz):
+            raise DatasetError('IMU offset beyond 500 ms, or jitter not below half a sample '
+                               f'period ({500.0 / self.imu_hz:.2f} ms)')
         return self
 
     @property
@@ -126,6 +134,7 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
     imu, _ = simulate_imu(motion, ImuConfig(), spec.imu_hz, T_BODY_IMU, seed=spec.seed + 1,
                           t0_ns=START_NS, initial_gyro_bias_rad_s=(0.004, -0.003, 0.006),
                           initial_accel_bias_m_s2=(0.03, -0.02, 0.04))
+    stamped = _imu_clock(imu, spec)
     intrinsics = spec.intrinsics
     renderer = Renderer(build_world(motion, spec.seed), intrinsics,
                         CONDITIONS[spec.condition], seed=spec.seed + 2)
@@ -140,18 +149,28 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
             _write_static(bag, intrinsics)
             if spec.gnss_hz > 0:
                 _write_gnss(bag, motion, spec)
-            stats = _write_frames(spec, motion, imu, renderer, bag, seq, tmp, n_frames,
-                                  frame_dt_ns, progress)
+            stats = _write_frames(spec, motion, list(zip(imu, stamped, strict=True)), renderer,
+                                  bag, seq, tmp, n_frames, frame_dt_ns, progress)
         (seq / 'calib.txt').write_text(_calib_rows(intrinsics))
         (seq / 'imu.txt').write_text(
             '# t_s gyro_x gyro_y gyro_z (rad/s) accel_x accel_y accel_z (m/s^2), IMU frame\n'
             + ''.join(f'{ns_to_seconds_str(s.t_ns)} '
                       + ' '.join(f'{v:.9f}' for v in (*s.gyro_rad_s, *s.accel_m_s2)) + '\n'
-                      for s in imu))
+                      for s in stamped))
         summary = {'spec': asdict(spec), 'frames': n_frames, 'imu_samples': len(imu),
                    'width': intrinsics.width, 'height': intrinsics.height, **stats}
         (tmp / 'simulation.json').write_text(json.dumps(summary, indent=2) + '\n')
     return summary
+
+
+def _imu_clock(imu, spec):
+    """Return the samples as the IMU stamps them: its clock's offset plus jitter (seeded)."""
+    if not spec.imu_offset_ms and not spec.imu_jitter_ms:
+        return imu
+    rng = np.random.default_rng(spec.seed + 4)
+    jitter = rng.uniform(-spec.imu_jitter_ms, spec.imu_jitter_ms, len(imu))
+    return [dataclasses.replace(s, t_ns=s.t_ns + round((spec.imu_offset_ms + j) * 1e6))
+            for s, j in zip(imu, jitter, strict=True)]
 
 
 def _write_gnss(bag, motion, spec):
@@ -223,9 +242,10 @@ def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_d
     T_cam0_world = None
     frames = _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns)
     for i, (t_ns, T_world_body, velocity, image, right) in enumerate(frames):
-        while imu_next < len(imu) and imu[imu_next].t_ns <= t_ns:
-            sample = imu[imu_next]
-            bag.write(TOPICS['imu'], sample.t_ns, enc.imu(sample))
+        # each sample arrives when it was measured, stamped by the IMU's clock
+        while imu_next < len(imu) and imu[imu_next][0].t_ns <= t_ns:
+            true, stamped = imu[imu_next]
+            bag.write(TOPICS['imu'], true.t_ns, enc.imu(stamped))
             imu_next += 1
         cv2.imwrite(str(seq / 'image_0' / f'{i:06d}.png'), image)
         left = ImageFrame(t_ns, image, 'mono8', KITTI_INTRINSICS.frame_id)

@@ -210,14 +210,14 @@ def test_euroc_layout_converts_with_imu_intrinsics_and_extrinsics(tmp_path):
     out = tmp_path / 'euroc.mcap'
     assert main(['convert', 'euroc', str(mav0), '--out', str(out)]) == 0
     values = read_back(out)
-    assert len(values['/camera/image_raw']) == 5 and len(values['/imu/data']) == 50
-    info = values['/camera/camera_info'][0]
+    assert len(values['/cam0/image_raw']) == 5 and len(values['/imu0']) == 50
+    info = values['/cam0/camera_info'][0]
     assert (info.fx, info.cx, info.width, info.distortion_model) == (458.654, 367.215, 32,
                                                                      'radtan')
-    assert values['/camera/image_raw'][0].t_ns == 1403636579763555584
+    assert values['/cam0/image_raw'][0].t_ns == 1403636579763555584
     statics = {t.child_frame: t.T_parent_child for t in values['/tf_static'][0]}
     assert statics['cam0'][0, 1] == pytest.approx(-0.999880929698)
-    np.testing.assert_allclose(statics['imu'], np.eye(4))
+    np.testing.assert_allclose(statics['imu0'], np.eye(4))  # the IMU messages' frame
     gt = values['/ground_truth/odom']
     assert len(gt) == 5 and gt[2].T_world_body[0, 3] == pytest.approx(0.2)  # 100 ms in
 

@@ -192,3 +192,14 @@ def test_bad_messages_are_skipped_and_counted_in_skip_mode(tmp_path):
     assert bag.stats.skipped == 2
     assert bag.stats.of('/camera/image_raw').skipped == 1
     assert 'step: 2 bytes per row' in bag.stats.of('/camera/image_raw').last_error
+
+
+def test_asking_for_no_topics_reads_nothing():
+    from pathlib import Path
+
+    from brightvo_core.datasets.rosbag import BagReader
+
+    bag = Path(__file__).resolve().parents[3] / 'bags' / 'sim_day.mcap'
+    with BagReader(bag) as reader:
+        assert list(reader.messages([])) == [] and list(reader.raw_messages([])) == []
+        assert next(iter(reader.messages(None))) is not None

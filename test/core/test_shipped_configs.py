@@ -1,0 +1,95 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Each shipped config (config/*.yaml) runs on the output of its converter.
+
+Real layouts where the team has them (../shared/data: KITTI odometry, EuRoC), the simulator's
+KiC4R-style output otherwise; a config naming a topic the bag lacks is one clear error.
+"""
+
+import json
+from pathlib import Path
+
+from brightvo_core.cli import main
+from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
+from conftest import shared_path
+import pytest
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+
+
+def run(bag, config, out, capsys):
+    code = main(['run', str(bag), '--config', str(CONFIG / config), '--out', str(out),
+                 '--no-compare'])
+    printed = capsys.readouterr()
+    assert code == 0, printed.out + printed.err
+    return json.loads((out / 'metrics.json').read_text())
+
+
+def test_the_config_list_is_complete():
+    assert {p.name for p in CONFIG.glob('*.yaml')} == {'sim.yaml', 'kitti.yaml', 'kic4r.yaml',
+                                                       'euroc.yaml'}
+
+
+def test_sim_config_on_the_sample_bag(tmp_path, capsys):
+    metrics = run(CONFIG.parent / 'bags' / 'sim_day.mcap', 'sim.yaml', tmp_path / 'run', capsys)
+    assert metrics['frames'] >= 195 and metrics['fused_odom']['ate_rmse_m'] < 1.0
+
+
+def test_kitti_config_on_converted_kitti_odometry(tmp_path, capsys):
+    root = shared_path('kitti_odometry_head', 'dataset')
+    bag = tmp_path / 'kitti.mcap'
+    assert main(['convert', 'kitti', '--odometry', str(root), '--sequence', '01',
+                 '--compress', '--out', str(bag)]) == 0
+    metrics = run(bag, 'kitti.yaml', tmp_path / 'run', capsys)
+    assert metrics['frames'] >= 40 and metrics['fused']['ate_rmse_m'] < 5.0
+
+
+def test_kic4r_config_on_converted_kic4r_layout(tmp_path, capsys):
+    seq = tmp_path / 'kic4r'
+    simulate(SimulationSpec('dusk', duration_s=4.0, seed=5, scale=0.25), seq)
+    bag = tmp_path / 'kic4r.mcap'
+    assert main(['convert', 'kic4r', str(seq), '--out', str(bag), '--compress']) == 0
+    metrics = run(bag, 'kic4r.yaml', tmp_path / 'run', capsys)
+    assert metrics['frames'] >= 35 and metrics['fused']['ate_rmse_m'] < 1.0
+
+
+def test_euroc_config_on_converted_euroc(tmp_path, capsys):
+    mav0 = shared_path('euroc_V1_01_micro', 'mav0')
+    bag = tmp_path / 'euroc.mcap'
+    assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
+    metrics = run(bag, 'euroc.yaml', tmp_path / 'run', capsys)
+    assert metrics['frames'] >= 90  # 95 images, the MAV standing still
+    assert metrics['counters'].get('keyframes without IMU', 0) == 0
+
+
+def test_a_topic_the_bag_lacks_is_one_clear_error(tmp_path, capsys):
+    mav0 = shared_path('euroc_V1_01_micro', 'mav0')
+    bag = tmp_path / 'euroc.mcap'
+    assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
+    capsys.readouterr()
+    code = main(['run', str(bag), '--config', str(CONFIG / 'sim.yaml'), '--out',
+                 str(tmp_path / 'run')])
+    err = capsys.readouterr().err
+    assert code != 0 and 'Traceback' not in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert '/camera/camera_info' in err and '/cam0/camera_info' in err, err
+
+
+@pytest.mark.parametrize('name', ['kitti.yaml', 'kic4r.yaml', 'euroc.yaml', 'sim.yaml'])
+def test_every_config_loads(name):
+    from brightvo_core.config import load_config
+
+    assert load_config(CONFIG / name).imu.max_wait_s > 0
