@@ -41,7 +41,7 @@ setup(
     python_requires='>=3.10',
     entry_points={
         'console_scripts': [
-            'vo_node = brightvo_ros.vo_node:main',
+            'vo_node = brightvo_ros.vo_node:console_main',
             'brightvo_play = brightvo_ros.play:main',
             'brightvo = brightvo_core.cli:main',
         ],

@@ -34,9 +34,10 @@ from brightvo_core.sync import GNSS, IMAGE, IMU, SensorSync
 
 LOG = logging.getLogger(__name__)
 _IMU_QUEUE = 20_000  # 50 s at 400 Hz: far more than one forward pass ever needs
-# two frames may wait: one slow pass (a GC pause, a busy core) costs latency, not a frame;
-# a pipeline slower than the camera on average still drops, so latency stays bounded
-PENDING_FRAMES = 2
+# four frames may wait: a stall of a few hundred ms (a GC pause, a busy core: 340 ms seen with
+# the network on 2 cores) costs latency, not frames; a pipeline slower than the camera on
+# average still drops, so latency stays bounded
+PENDING_FRAMES = 4
 _IDLE_WAIT_S = 0.1
 _SYNC_WAIT_S = 0.005  # while an image waits for its IMU: how often its wait is checked
 

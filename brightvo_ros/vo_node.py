@@ -372,9 +372,25 @@ def main(args=None):
             pass
         if spinner is not None:
             spinner.join(2.0)
-        if node is not None:
+        if node is not None and (spinner is None or not spinner.is_alive()):
             node.destroy_node()
     return code
+
+
+def console_main():
+    """
+    Run main() as the vo_node console script, then exit hard.
+
+    Interpreter teardown with torch's OpenMP threads and rclpy's C++ objects still around
+    crashed (SIGSEGV) once in a few SIGINTs under load; everything is flushed and shut down by
+    then, so nothing is lost by skipping it.
+    """
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == '__main__':

@@ -101,7 +101,7 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
     # IMU callbacks never wait for the 150 ms front end (they integrate one sample: ~0.1 ms,
     # more on a loaded machine)
     assert np.percentile(imu_call_ms, 99) < 50.0
-    assert max(online.latency_ms) < 1000.0  # bounded: at most two frames wait
+    assert max(online.latency_ms) < 1000.0  # bounded: at most four frames wait
     assert len(states) > 5
 
 

@@ -249,7 +249,11 @@ def test_400hz_imu_loses_no_message_while_the_network_runs(domain, collector, im
 
     with BagReader(imu_400hz_bag) as bag:
         imu_messages = bag.topics['/imu/data'][1]
-    node = NodeProcess(domain, {'frontend': 'brightvo'}, params_file=SIM_PARAMS)
+    # reliable end to end: best effort may drop in DDS on a saturated machine by design; what
+    # is tested is that the node itself (callback, queue, estimator) loses nothing
+    node = NodeProcess(domain, {'frontend': 'brightvo',
+                                'qos_overrides./imu/data.subscription.reliability': 'reliable'},
+                       params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
         play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1], '/imu/data')
