@@ -69,7 +69,7 @@ def measure(bag, frontend, rate):
 
     try:
         collector.wait_ready()
-        player = Player(collector.node, bag, PlayOptions(rate=rate, wait_for=(LEFT[0],)),
+        player = Player(collector.node, PlayOptions(rate=rate, wait_for=(LEFT[0],)),
                         on_publish=on_publish, log=lambda line: print(line, file=sys.stderr))
         with BagReader(bag) as reader:
             player.prepare(reader.topics)

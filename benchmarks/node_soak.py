@@ -115,7 +115,7 @@ def soak(bag, frontend, rate, period_s, loops):
                 memory.sensor_s = loop[0] * duration_s + offset
                 imu_published[0] += topic == '/imu/data'
 
-            player = Player(collector.node, bag, PlayOptions(rate=rate, loops=loops, wait_for=(
+            player = Player(collector.node, PlayOptions(rate=rate, loops=loops, wait_for=(
                 '/camera/image_raw/compressed', '/imu/data')), on_publish=on_publish,
                 log=lambda line: print(line, file=sys.stderr))
             player.prepare(reader.topics)

@@ -54,9 +54,8 @@ class PlayOptions:
 class Player:
     """Publishes one bag's messages on a node; ``on_publish(topic, t_ns)`` sees each one."""
 
-    def __init__(self, node, bag_path, options, on_publish=None, log=print):
+    def __init__(self, node, options, on_publish=None, log=print):
         self.node = node
-        self.bag_path = bag_path
         self.options = options
         self.on_publish = on_publish
         self.log = log
@@ -200,7 +199,7 @@ def main(argv=None):
     code = 0
     try:
         with BagReader(args.bag, on_error='skip') as bag:
-            player = Player(node, args.bag, options, log=lambda line: print(line, flush=True))
+            player = Player(node, options, log=lambda line: print(line, flush=True))
             for topic, why in player.prepare(bag.topics).items():
                 print(f'brightvo_play: {topic} left out: {why}', file=sys.stderr)
             player.wait_for_subscribers()
