@@ -136,6 +136,20 @@ def add_info(sub):
     p.set_defaults(func=cmd_info)
 
 
+def _floats(n):
+    """Return an argparse type that reads n comma-separated numbers."""
+    def parse(text):
+        try:
+            values = tuple(float(v) for v in text.split(','))
+        except ValueError:
+            values = ()
+        if len(values) != n:
+            raise argparse.ArgumentTypeError(f'expected {n} comma-separated numbers, got '
+                                             f'{text!r}')
+        return values
+    return parse
+
+
 def cmd_simulate(args):
     from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
     from tqdm import tqdm
@@ -143,7 +157,8 @@ def cmd_simulate(args):
     spec = SimulationSpec(args.condition, args.duration, args.seed, args.scale,
                           imu_hz=args.imu_hz, compress=args.compress,
                           gnss_hz=args.gnss_hz, imu_offset_ms=args.imu_offset_ms,
-                          imu_jitter_ms=args.imu_jitter_ms).validate()
+                          imu_jitter_ms=args.imu_jitter_ms, stereo=not args.mono,
+                          distortion=tuple(args.distortion or ())).validate()
     total = int(spec.duration_s * spec.camera_hz)
     with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
         summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
@@ -172,6 +187,9 @@ def add_simulate(sub):
                    help='IMU stamps on their own clock: IMU minus camera stamp (fault)')
     p.add_argument('--imu-jitter-ms', type=float, default=0.0,
                    help='uniform jitter of each IMU stamp, below half a sample (fault)')
+    p.add_argument('--distortion', type=_floats(4), metavar='K1,K2,P1,P2',
+                   help='render through this plumb_bob lens (fault; in CameraInfo and calib)')
+    p.add_argument('--mono', action='store_true', help='the left camera only')
     p.add_argument('--gnss-hz', type=float, default=0.0,
                    help='also write NavSatFix at this rate (0.5 m noise; default off)')
     p.add_argument('--out', required=True, help='output folder')
@@ -237,7 +255,7 @@ def _print_run_summary(args, out, fused, metrics, timing, plotted):
 
 
 def add_run(sub):
-    from brightvo_core.runner import FRONTENDS
+    from brightvo_core.frontends import FRONTENDS
 
     p = sub.add_parser('run', help='estimate odometry over a ROS 2 bag',
                        description='Stream a bag (camera + IMU) through the pipeline; write '

@@ -218,7 +218,7 @@ class OnlineEstimator:
         with self._lock:
             received_s = self._received_s.pop(frame.t_ns, time.perf_counter())
         try:
-            state = self.pipeline.add_image(frame)
+            states = self.pipeline.add_image(frame)
         except Exception:  # never let one frame kill the estimator thread
             LOG.exception('frame at %d ns failed; resetting', frame.t_ns)
             self.pipeline.reset('unexpected error')
@@ -228,11 +228,12 @@ class OnlineEstimator:
         with self._lock:
             self.latency_ms.append((time.perf_counter() - received_s) * 1e3)
             self.counters['frames processed'] += 1
-        if state is not None:
+        if states:
             with self._lock:
-                self.counters['estimates out'] += 1
+                self.counters['estimates out'] += len(states)
             smoother = self.pipeline.smoother
             self.propagator.restart(smoother.last, smoother.T_odom_body)
+        for state in states:
             self.on_state(state)
 
     def wait_idle(self, timeout_s=10.0):

@@ -114,7 +114,13 @@ class VioPipeline:
         self._last_vo_ns = None
 
     def add_image(self, frame):
-        """Process one camera frame; returns its StateEstimate, or None while none exists."""
+        """
+        Process one camera frame; returns the StateEstimates it produced, oldest first.
+
+        Mostly this frame's, or none while no estimate exists; the pair that starts the
+        estimate gives the previous frame's too (where the estimate begins: KITTI's devkit
+        wants one pose per image, the first one included).
+        """
         previous = self._previous
         if previous is not None and frame.t_ns <= previous.t_ns:
             self.reset(f'time went backwards ({previous.t_ns} -> {frame.t_ns} ns)')
@@ -123,11 +129,12 @@ class VioPipeline:
         self._previous = frame
         self.counters['frames'] += 1
         if previous is None:
-            return None
+            return []
         relative = self._front_end(previous, frame)
         if not self.smoother.initialised:
             return self._initialise(previous, frame, relative)
-        return self._track(previous, frame, relative)
+        state = self._track(previous, frame, relative)
+        return [] if state is None else [state]
 
     def _front_end(self, previous, frame):
         if self.frontend is None:
@@ -159,20 +166,21 @@ class VioPipeline:
             T_body, _ = self.smoother.body_motion(relative)
             vo_velocity = T_body[:3, 3] / ((frame.t_ns - previous.t_ns) * 1e-9)
         if self.mode == 'fused' and relative is None:
-            return None  # the first state needs the camera's motion as well as the IMU
+            return []  # the first state needs the camera's motion as well as the IMU
         if self.uses_imu and len(samples) >= 2:
             init = initial_state(samples, self.config.extrinsics.T_body_imu,
                                  self.config.backend, vo_velocity)
         elif self.mode == 'vo' or (self._no_imu_at_all() and relative.metric):
             init = self._vo_only_start(vo_velocity)  # no IMU: VO chaining, IMU may join later
         else:
-            return None  # waiting for IMU before the first state
-        self.smoother.initialise(previous.t_ns, init)
+            return []  # waiting for IMU before the first state
+        first = self.smoother.initialise(previous.t_ns, init)
         self._init_ns = previous.t_ns
         self.counters['initialisations'] += 1
         LOG.info('initialised at %d ns (%s start)', previous.t_ns,
                  'still' if init.still else 'moving')
-        return self._track(previous, frame, relative)
+        state = self._track(previous, frame, relative)
+        return [first] if state is None else [first, state]
 
     def _no_imu_at_all(self):
         """

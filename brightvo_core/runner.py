@@ -33,8 +33,14 @@ import time
 from brightvo_core.datasets.rosbag import BagReader, BagWriter
 from brightvo_core.errors import BrightVOError, EvaluationError
 from brightvo_core.evaluation.report import evaluate
-from brightvo_core.evaluation.trajectory import Trajectory, write_kitti, write_tum
+from brightvo_core.evaluation.trajectory import (
+    camera_trajectory,
+    Trajectory,
+    write_kitti,
+    write_tum,
+)
 from brightvo_core.fileio import write_text_atomic
+from brightvo_core.frontends import build_frontend, FRONTENDS
 from brightvo_core.frontends.stereo import StereoPairing
 from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.pipeline import VioPipeline
@@ -43,7 +49,6 @@ from brightvo_core.types import CameraIntrinsics, GnssFix, ImageFrame, ImuSample
 import numpy as np
 
 LOG = logging.getLogger(__name__)
-FRONTENDS = ('geometric', 'brightvo')
 
 
 @dataclasses.dataclass
@@ -57,6 +62,7 @@ class RunResult:
     timings: dict
     frames_per_s: float
     interrupted: bool = False
+    frontend: str = ''  # the one that ran: 'stereo', 'geometric' (monocular), 'brightvo'
 
 
 def bag_extrinsics(path, config):
@@ -72,10 +78,7 @@ def bag_extrinsics(path, config):
             LOG.info('extrinsics: %s has no %s, using the configured ones', path,
                      topics.tf_static)
             return config
-        statics = {}
-        for message in bag.messages([topics.tf_static]):
-            statics.update({(t.parent_frame, t.child_frame): t.T_parent_child
-                            for t in message.value})
+        statics = _static_transforms(bag, topics.tf_static)
         frames = _sensor_frames(bag, config)
     base = config.frames.base_frame
     ext = config.extrinsics
@@ -138,25 +141,42 @@ def make_frontend(name, path, config, checkpoint=None, mono=False):
     """
     Build the configured front end, or fail with a clear error when none is usable.
 
-    ``geometric`` is stereo (metric) when the bag has a right camera with a baseline in its
-    CameraInfo and ``mono`` is off, monocular (translation direction only, scaled by the IMU)
-    otherwise.
+    ``geometric`` is stereo (metric) when the bag has a right camera that rectifies with the
+    left one (a baseline in its CameraInfo, or both cameras on /tf_static) and ``mono`` is off,
+    monocular (translation direction only, scaled by the IMU) otherwise. Both front ends see
+    undistorted cameras (the network: remapped images) where the CameraInfo has a distortion.
     """
-    if name == 'geometric':
-        from brightvo_core.frontends.geometric import GeometricFrontend
-        from brightvo_core.frontends.stereo import StereoFrontend
+    if name not in FRONTENDS:
+        raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
+    topics = config.topics
+    left = camera_intrinsics(path, topics.camera_info, required=name == 'geometric')
+    right = (None if mono or name != 'geometric' else
+             camera_intrinsics(path, topics.right_camera_info, required=False))
+    T_left_right = (camera_extrinsics(path, topics.tf_static, left.frame_id, right.frame_id)
+                    if right is not None and right.baseline_m <= 0 else None)
+    network = _network_frontend(config.network, checkpoint) if name == 'brightvo' else None
+    return build_frontend(name, left, right, T_left_right, network)
 
-        left = camera_intrinsics(path, config.topics.camera_info)
-        right = (None if mono else
-                 camera_intrinsics(path, config.topics.right_camera_info, required=False))
-        if right is not None and right.baseline_m > 0:
-            LOG.info('front end: stereo, baseline %.3f m', right.baseline_m)
-            return StereoFrontend(left, right.baseline_m)
-        LOG.info('front end: monocular (translation scale from the IMU)')
-        return GeometricFrontend(left)
-    if name == 'brightvo':
-        return _network_frontend(config.network, checkpoint)
-    raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
+
+def camera_extrinsics(path, tf_topic, left_frame, right_frame):
+    """T_left_right from the bag's static transforms of both cameras, or None without them."""
+    with BagReader(path, on_error='skip') as bag:
+        statics = _static_transforms(bag, tf_topic)
+    for (parent, child), T_parent_right in statics.items():
+        T_parent_left = statics.get((parent, left_frame))
+        if child == right_frame and T_parent_left is not None:
+            return np.linalg.inv(T_parent_left) @ T_parent_right
+    return None
+
+
+def _static_transforms(bag, topic):
+    """{(parent, child): T_parent_child} of every transform on the topic (none: empty)."""
+    statics = {}
+    if topic in bag.topics:
+        for message in bag.messages([topic]):
+            statics.update({(t.parent_frame, t.child_frame): t.T_parent_child
+                            for t in message.value})
+    return statics
 
 
 def run_pass(path, config, frontend, progress=None):
@@ -207,7 +227,8 @@ def run_pass(path, config, frontend, progress=None):
     counters.update(pipeline.gnss.counters)
     counters['bad messages skipped'] = skipped
     return RunResult(config.backend.mode, states, truth, counters, pipeline.timings.summary(),
-                     counters.get('frames', 0) / max(elapsed, 1e-9), interrupted)
+                     counters.get('frames', 0) / max(elapsed, 1e-9), interrupted,
+                     getattr(frontend, 'name', ''))
 
 
 def deliver(pipeline, released):
@@ -219,9 +240,7 @@ def deliver(pipeline, released):
         elif kind == GNSS:
             pipeline.add_gnss(value)
         else:
-            state = pipeline.add_image(value)
-            if state is not None:
-                states.append(state)
+            states += pipeline.add_image(value)
     return states
 
 
@@ -267,8 +286,9 @@ def write_outputs(result, config, out_dir, bag_path):
     out_dir.mkdir(parents=True, exist_ok=True)
     if states:
         write_tum(trajectory_of(states), out_dir / 'trajectory.tum')
-        write_kitti(trajectory_of(states), out_dir / 'trajectory.kitti',
-                    out_dir / 'trajectory.times')
+        # KITTI's devkit compares camera-0 poses relative to the first frame
+        write_kitti(camera_trajectory(trajectory_of(states), config.extrinsics.T_body_cam),
+                    out_dir / 'trajectory.kitti', out_dir / 'trajectory.times')
         write_tum(trajectory_of(states, odom=True), out_dir / 'odometry.tum')
     _write_bag(states, config, out_dir / 'odometry.mcap', bag_path)
 
@@ -298,7 +318,8 @@ def peak_rss_mb():
 
 def summarise(fused, comparisons, config, frontend_name):
     """metrics.json and timing.json contents."""
-    metrics = {'frontend': frontend_name, 'alignment': config.evaluation.alignment,
+    metrics = {'frontend': frontend_name, 'frontend_in_use': fused.frontend,
+               'alignment': config.evaluation.alignment,
                'ground_truth': bool(fused.ground_truth), 'frames': len(fused.states),
                'interrupted': fused.interrupted, 'counters': fused.counters}
     fused_metrics = metrics_against(fused.states, fused.ground_truth, config)

@@ -107,6 +107,9 @@ class CameraIntrinsics:
     frame_id: str = 'camera'
     # stereo: the right camera sits baseline_m along this camera's x axis (0: monocular)
     baseline_m: float = 0.0
+    # CameraInfo's R (9, row-major) and P (12): the rectified camera; empty: R = I, P = [K | Tx]
+    rectification: tuple = ()
+    projection: tuple = ()
 
     def __post_init__(self):
         if self.width <= 0 or self.height <= 0:
@@ -114,11 +117,34 @@ class CameraIntrinsics:
         if not (self.fx > 0 and self.fy > 0):
             raise ValueError(f'focal lengths must be positive, got fx={self.fx} fy={self.fy}')
         _set(self, 'distortion', tuple(float(d) for d in self.distortion))
+        for name, size in (('rectification', 9), ('projection', 12)):
+            values = tuple(float(v) for v in getattr(self, name))
+            if values and (len(values) != size or not np.all(np.isfinite(values))):
+                raise ValueError(f'{name}: expected {size} finite values, got {values}')
+            _set(self, name, values)
+        if self.projection and not self.projection[0] > 0:
+            raise ValueError(f'projection: P[0, 0] must be positive, got {self.projection[0]}')
 
     @property
     def K(self):
         """3x3 camera matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def R(self):
+        """3x3 rotation from this camera to its rectified frame (identity when not given)."""
+        return np.array(self.rectification).reshape(3, 3) if self.rectification else np.eye(3)
+
+    @property
+    def P(self):
+        """3x4 projection of the rectified camera (ROS: a right camera has Tx = -fx' B)."""
+        if self.projection:
+            return np.array(self.projection).reshape(3, 4)
+        return np.hstack([self.K, [[-self.fx * self.baseline_m], [0.0], [0.0]]])
+
+    @property
+    def distorted(self):
+        return any(d != 0.0 for d in self.distortion)
 
 
 @dataclass(frozen=True)

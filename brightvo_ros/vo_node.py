@@ -151,15 +151,15 @@ class VoNode(Node):
 
     def _start_estimator(self, camera_frame):
         """Build the front end and the estimator once intrinsics and extrinsics are known."""
-        from brightvo_core.frontends.geometric import GeometricFrontend
-        from brightvo_core.frontends.stereo import StereoFrontend, StereoPairing
+        from brightvo_core.frontends import build_frontend
+        from brightvo_core.frontends.stereo import StereoPairing
 
         config = self._extrinsics(camera_frame, self._imu_frame)
         self.tf.close_listener()
-        intrinsics, right = self.intake.intrinsics, self.right_intake.intrinsics
-        stereo = self.stereo_wanted and right is not None and right.baseline_m > 0
-        frontend = self.network or (StereoFrontend(intrinsics, right.baseline_m) if stereo
-                                    else GeometricFrontend(intrinsics))
+        right = self.right_intake.intrinsics if self.stereo_wanted else None
+        frontend = build_frontend(self.options.frontend, self.intake.intrinsics, right,
+                                  network=self.network)
+        stereo = frontend.name == 'stereo'
         self.pairing = StereoPairing(stereo)
         self.estimator = OnlineEstimator(config, frontend, self._on_state)
         while self._early_imu:
@@ -168,7 +168,7 @@ class VoNode(Node):
             self.estimator.start()
         self._estimator_ready.set()
         self.get_logger().info(f'estimator started ({frontend.name} front end + IMU'
-                               f'{f", baseline {right.baseline_m:.3f} m" if stereo else ""})')
+                               f'{f", baseline {frontend.baseline_m:.3f} m" if stereo else ""})')
 
     def _load_network(self):
         from brightvo_core.frontends.network import load_network_frontend

@@ -1,7 +1,9 @@
-# Defaults for EuRoC MAV data under the dataset's own topic names (/cam0/image_raw, /imu0: its
-# bags converted to ROS 2). Bags from `brightvo convert euroc` use the default topics and carry
-# /tf_static; here the extrinsics must be set from the sequence's cam0 sensor.yaml (T_BS;
-# body = the IMU frame).
+# EuRoC MAV under the dataset's own topic names (/cam0/image_raw, /cam1/image_raw, /imu0), as
+# its ROS bags and `brightvo convert euroc` have them. The converted bag carries both cameras'
+# CameraInfos (raw K and D, the pair's rectification in R and P) and /tf_static (base_link =
+# the IMU frame -> cam0, cam1, imu0 from the sensor.yaml T_BS): stereo + IMU by default,
+# `brightvo run --mono` for one camera + IMU. A bag without /tf_static needs the extrinsics
+# below set from cam0's T_BS.
 vo_node:
   ros__parameters:
     topics:

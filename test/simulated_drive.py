@@ -121,7 +121,6 @@ def run_pipeline(pipeline, drive):
         if isinstance(item, ImuSample):
             pipeline.add_imu(item)
         else:
-            state = pipeline.add_image(item)
-            if state is not None:
-                states[item.t_ns] = state
+            for state in pipeline.add_image(item):
+                states[state.t_ns] = state
     return states

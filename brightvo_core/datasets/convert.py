@@ -24,9 +24,7 @@ one, and ground truth as nav_msgs/Odometry. Header stamps are the dataset's own 
 from brightvo_core.config import TopicsConfig
 from brightvo_core.datasets.rosbag import BagWriter
 from brightvo_core.errors import DatasetError
-from brightvo_core.geometry import make_transform
 from brightvo_core.types import ImuSample, OdometrySample, StampedTransform
-import numpy as np
 
 
 def convert_sequence(sequence, out, topics=None, compress=False, overwrite=False,
@@ -83,9 +81,8 @@ def _write_static(bag, sequence, topics, with_imu):
     T_bc = sequence.T_body_cam
     tf = [StampedTransform(t0, 'base_link', sequence.intrinsics.frame_id, T_bc)]
     if sequence.right_intrinsics is not None:
-        T_left_right = make_transform(np.eye(3), [sequence.right_intrinsics.baseline_m, 0, 0])
         tf.append(StampedTransform(t0, 'base_link', sequence.right_intrinsics.frame_id,
-                                   T_bc @ T_left_right))
+                                   sequence.T_body_cam_right))
     if with_imu:
         # under the frame the IMU messages name, or readers cannot find it
         tf.append(StampedTransform(t0, 'base_link', with_imu, sequence.T_body_imu))

@@ -47,20 +47,28 @@ def read_calib(path):
             rows[name] = np.array([float(v) for v in fields[1:]])
         except ValueError as err:
             raise DatasetError(f'{path}:{number}: not a number in row {name} ({err})') from err
-        if len(rows[name]) != 12:
+        expected = (4, 5) if name.startswith('D') else (12,)
+        if len(rows[name]) not in expected:
             raise DatasetError(f'{path}:{number}: row {name} has {len(rows[name])} values, '
-                               'expected 12 (3x4 row-major)')
+                               f'expected {" or ".join(map(str, expected))}'
+                               f'{"" if name.startswith("D") else " (3x4 row-major)"}')
     return rows
 
 
-def intrinsics_from_projection(P, width, height, frame_id, left_P=None):
-    """Build a rectified camera's intrinsics; the baseline from Tx against the left one."""
+def intrinsics_from_projection(P, width, height, frame_id, left_P=None, distortion=None):
+    """
+    Build a camera's intrinsics from its P row; the baseline from Tx against the left one.
+
+    ``distortion``: a D row (plumb_bob; KiC4R-style simulations write one, KITTI's rectified
+    images have none).
+    """
     P = P.reshape(3, 4)
     baseline = 0.0
     if left_P is not None:
         baseline = float((left_P.reshape(3, 4)[0, 3] - P[0, 3]) / P[0, 0])
-    return CameraIntrinsics(width, height, P[0, 0], P[1, 1], P[0, 2], P[1, 2],
-                            frame_id=frame_id, baseline_m=max(baseline, 0.0))
+    return CameraIntrinsics(width, height, P[0, 0], P[1, 1], P[0, 2], P[1, 2], 'plumb_bob',
+                            () if distortion is None else tuple(distortion), frame_id,
+                            max(baseline, 0.0), projection=tuple(P.reshape(-1)))
 
 
 @dataclass
@@ -93,14 +101,15 @@ class KittiSequence:
                                f'{", ".join(self.calib) or "none"})')
         first = self._read(self.images[0])
         height, width = first.shape[:2]
-        self.intrinsics = intrinsics_from_projection(self.calib[key], width, height,
-                                                     f'camera_{self.camera}_optical')
+        self.intrinsics = intrinsics_from_projection(
+            self.calib[key], width, height, f'camera_{self.camera}_optical',
+            distortion=self.calib.get(f'D{self.camera}'))
         right_key = f'P{self.camera + 1}'
         self.right_intrinsics = None
         if self.right_dir.is_dir() and right_key in self.calib:
             self.right_intrinsics = intrinsics_from_projection(
                 self.calib[right_key], width, height, f'camera_{self.camera + 1}_optical',
-                self.calib[key])
+                self.calib[key], self.calib.get(f'D{self.camera + 1}'))
 
     def __len__(self):
         return len(self.images)
@@ -146,6 +155,12 @@ class KittiSequence:
     @property
     def T_body_cam(self):
         return T_BODY_CAM_KITTI
+
+    @property
+    def T_body_cam_right(self):
+        """Return the right camera's pose: rectified, baseline_m along the left camera's x."""
+        shift = make_transform(np.eye(3), [self.right_intrinsics.baseline_m, 0.0, 0.0])
+        return T_BODY_CAM_KITTI @ shift
 
     def imu(self):
         """KiC4R: the IMU samples of imu.txt; plain KITTI odometry has none (empty list)."""

@@ -20,6 +20,7 @@ rclpy alike. Encoders build rosbags message classes (what bags are written with)
 decoding problem raises DatasetError naming the message type and field.
 """
 
+from brightvo_core.camera import lens_model
 from brightvo_core.errors import DatasetError
 from brightvo_core.geometry import make_transform, quat_xyzw_from_rotation, rotation_from_quat_xyzw
 from brightvo_core.types import (
@@ -134,18 +135,28 @@ def camera_info_from_msg(msg):
     """sensor_msgs/CameraInfo -> CameraIntrinsics (from K; D kept as given)."""
     k = _finite(msg.k, 'sensor_msgs/CameraInfo', 'k')
     d = _finite(msg.d, 'sensor_msgs/CameraInfo', 'd')
+    r = _finite(msg.r, 'sensor_msgs/CameraInfo', 'r')
     p = _finite(msg.p, 'sensor_msgs/CameraInfo', 'p')
     if k.size != 9 or k[0] <= 0 or k[4] <= 0:
         raise DatasetError('sensor_msgs/CameraInfo.k: no valid camera matrix (uncalibrated '
                            'camera?)')
+    # P all zero (some drivers): no rectified camera given, the raw K stands for it
+    has_p = p.size == 12 and p[0] > 0
     # a right camera's P has Tx = -fx * baseline (the ROS stereo convention)
-    baseline = float(-p[3] / p[0]) if p.size == 12 and p[0] > 0 else 0.0
+    baseline = max(float(-p[3] / p[0]), 0.0) if has_p else 0.0
+    default_p = np.array([k[0], 0, k[2], -k[0] * baseline, 0, k[4], k[5], 0, 0, 0, 1, 0])
+    has_p = has_p and not np.allclose(p, default_p, rtol=0, atol=1e-9)  # kept only if it says more
+    has_r = (r.size == 9 and abs(np.linalg.det(r.reshape(3, 3)) - 1.0) < 1e-3
+             and not np.allclose(r, np.eye(3).ravel(), rtol=0, atol=1e-12))
     try:
-        return CameraIntrinsics(int(msg.width), int(msg.height), k[0], k[4], k[2], k[5],
-                                msg.distortion_model, tuple(d), msg.header.frame_id,
-                                max(baseline, 0.0))
+        intrinsics = CameraIntrinsics(int(msg.width), int(msg.height), k[0], k[4], k[2], k[5],
+                                      msg.distortion_model, tuple(d), msg.header.frame_id,
+                                      baseline, tuple(r) if has_r else (),
+                                      tuple(p) if has_p else ())
     except ValueError as err:
         raise DatasetError(f'sensor_msgs/CameraInfo: {err}') from err
+    lens_model(intrinsics)  # a lens the front ends cannot undo is a bad message
+    return intrinsics
 
 
 def imu_from_msg(msg):
@@ -274,12 +285,12 @@ class MessageEncoder:
 
     def camera_info(self, t_ns, intrinsics):
         """
-        Build a sensor_msgs/CameraInfo (rectified pinhole P, identity R).
+        Build a sensor_msgs/CameraInfo: K and D of the raw image, R and P of the rectified one.
 
-        A stereo right camera (baseline_m > 0) gets Tx = -fx * baseline in P, as ROS has it.
+        Without a rectification given, R = I and P = [K | Tx]: a stereo right camera
+        (baseline_m > 0) gets Tx = -fx * baseline, as ROS has it.
         """
         fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
-        tx = -fx * intrinsics.baseline_m
         roi = self._new('sensor_msgs/msg/RegionOfInterest', x_offset=0, y_offset=0, height=0,
                         width=0, do_rectify=False)
         return self._new(
@@ -288,8 +299,7 @@ class MessageEncoder:
             distortion_model=intrinsics.distortion_model,
             d=np.array(intrinsics.distortion, dtype=float),
             k=np.array([fx, 0, cx, 0, fy, cy, 0, 0, 1], dtype=float),
-            r=np.eye(3).reshape(-1),
-            p=np.array([fx, 0, cx, tx, 0, fy, cy, 0, 0, 0, 1, 0], dtype=float),
+            r=intrinsics.R.reshape(-1), p=intrinsics.P.reshape(-1),
             binning_x=0, binning_y=0, roi=roi)
 
     def imu(self, sample, gyro_variance=0.0, accel_variance=0.0):

@@ -25,6 +25,7 @@ import logging
 from pathlib import Path
 import shutil
 
+from brightvo_core.datasets.mcap_scan import TruncatedMcap
 from brightvo_core.datasets.messages import DECODERS, MessageEncoder
 from brightvo_core.errors import DatasetError
 from brightvo_core.fileio import atomic_output
@@ -57,6 +58,7 @@ def jazzy_typestore():
 
 
 _TYPESTORE = None
+_CUT_SHORT_WARNED = set()  # (path, size) of each cut-short bag warned about
 
 
 @dataclass(frozen=True)
@@ -114,13 +116,35 @@ class BagReader:
             self._reader = Reader(self.path)
             self._reader.open()
         except (ReaderError, OSError, ValueError, KeyError) as err:
-            self._reader = None
-            raise DatasetError(f'{self.path}: not a readable ROS 2 bag ({err})') from err
+            self._reader = self._cut_short(err)
+            if self._reader is None:
+                raise DatasetError(f'{self.path}: not a readable ROS 2 bag ({err})') from err
         except Exception as err:  # rosbags lets struct/sqlite errors through on broken files
             self._reader = None
             raise DatasetError(f'{self.path}: not a readable ROS 2 bag '
                                f'({type(err).__name__}: {err})') from err
         return self
+
+    def _cut_short(self, err):
+        """Open a single .mcap file cut short, for its complete messages (one warning)."""
+        if self.path.suffix != '.mcap' or not self.path.is_file():
+            return None
+        reader = TruncatedMcap(self.path)
+        try:
+            reader.open()
+        except (OSError, ValueError):
+            return None
+        if not reader.connections:
+            return None
+        if (self.path.resolve(), reader.size) in _CUT_SHORT_WARNED:
+            return reader  # a run opens its bag several times: one warning is enough
+        _CUT_SHORT_WARNED.add((self.path.resolve(), reader.size))
+        where = (f'the record at byte {reader.stopped_at} of {reader.size} is incomplete'
+                 if reader.stopped_at is not None else 'no summary')
+        LOG.warning('%s: cut short (%s; rosbags: %s): reading the %d complete messages '
+                    'before the cut', self.path, where, err,
+                    sum(c.msgcount for c in reader.connections))
+        return reader
 
     def __exit__(self, *exc):
         if self._reader is not None:

@@ -25,7 +25,11 @@ from pathlib import Path
 
 from brightvo_core.errors import DatasetError
 from brightvo_core.fileio import write_text_atomic
-from brightvo_core.geometry import quat_xyzw_from_rotation, rotation_from_quat_xyzw
+from brightvo_core.geometry import (
+    invert_transform,
+    quat_xyzw_from_rotation,
+    rotation_from_quat_xyzw,
+)
 import numpy as np
 
 # How far a file's rotation may be from orthonormal before we call the row broken. Estimates
@@ -230,6 +234,18 @@ def format_tum(trajectory):
         values = ' '.join(f'{v:.9f}' for v in (*T[:3, 3], *q))
         rows.append(f'{ns_to_seconds_str(t_ns)} {values}')
     return '\n'.join(rows) + '\n'
+
+
+def camera_trajectory(trajectory, T_body_cam):
+    """
+    Body poses -> the KITTI devkit's convention: camera poses in the first camera's frame.
+
+    KITTI's poses/XX.txt (and its leaderboard) hold T_cam0_camI, so the first pose is the
+    identity and z points forward; a body trajectory (x forward) is not comparable to it.
+    """
+    T_world_cam = trajectory.poses @ np.asarray(T_body_cam, float)
+    first = invert_transform(T_world_cam[0])
+    return Trajectory(first @ T_world_cam, trajectory.stamps_ns)
 
 
 def write_kitti(trajectory, path, times_path=None):

@@ -29,3 +29,40 @@ class RelativePoseEstimator(Protocol):
 
     def estimate(self, previous, current):
         """Return a RelativePose (covariance in [rot, trans] order) or None."""
+
+
+FRONTENDS = ('geometric', 'brightvo')
+
+
+def build_frontend(name, left, right=None, T_left_right=None, network=None):
+    """
+    Build the named front end for these cameras (CameraIntrinsics; right None: one camera).
+
+    ``geometric``: stereo when the right camera rectifies with the left one (a Tx in its P, or
+    T_left_right, its pose in the left camera's frame), monocular otherwise (a warning says why
+    a right camera was left out). ``brightvo``: ``network`` (a NetworkFrontend) on the left
+    camera's undistorted images (as they come without ``left``).
+    """
+    import logging
+
+    from brightvo_core.camera import Camera, stereo_cameras
+    from brightvo_core.errors import BrightVOError
+
+    log = logging.getLogger(__name__)
+    if name == 'brightvo':
+        return network if left is None else network.with_camera(Camera(left))
+    if name != 'geometric':
+        raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
+    from brightvo_core.frontends.geometric import GeometricFrontend
+    from brightvo_core.frontends.stereo import StereoFrontend
+
+    if right is not None and stereo_cameras(left, right, T_left_right) is not None:
+        frontend = StereoFrontend(left, right, T_left_right)
+        log.info('front end: stereo, baseline %.3f m%s', frontend.baseline_m,
+                 '' if frontend.camera.identity else ' (rectified here)')
+        return frontend
+    if right is not None:
+        log.warning('right camera %r left out: its CameraInfo has no baseline (Tx in P) and no '
+                    'extrinsics relate it to the left camera', right.frame_id)
+    log.info('front end: monocular (translation scale from the IMU)')
+    return GeometricFrontend(left)

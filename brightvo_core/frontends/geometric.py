@@ -20,12 +20,14 @@ inliers get few and the image gets dark, so the smoother leans on the IMU exactl
 is weak. Without parallax (standing still, pure rotation) the essential matrix is meaningless
 (and recoverPose can return a flipped pose): the rotation then comes from the homography and
 the translation is reported as zero with a variance bounded by the tiny flow.
-Monocular, so the translation is a direction (RelativePose.metric False).
+Monocular, so the translation is a direction (RelativePose.metric False). Points are tracked
+on the raw image and undistorted (brightvo_core.camera) before any geometry.
 """
 
 from dataclasses import dataclass
 import logging
 
+from brightvo_core.camera import Camera
 from brightvo_core.geometry import invert_transform, make_transform, so3_exp, so3_log
 from brightvo_core.types import RelativePose
 import cv2
@@ -61,9 +63,10 @@ class GeometricFrontend:
     name = 'geometric'
     metric = False
 
-    def __init__(self, intrinsics, config=None):
-        self.K = intrinsics.K
-        self.fx = intrinsics.fx
+    def __init__(self, intrinsics, config=None, camera=None):
+        self.camera = camera or Camera(intrinsics)
+        self.K = self.camera.K
+        self.fx = self.camera.fx
         self.config = config or GeometricConfig()
         self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8))
         self._cache = None  # (t_ns, enhanced image) of the last current frame
@@ -86,13 +89,15 @@ class GeometricFrontend:
         tracks = self._track(prev_img, cur_img)
         if tracks is None:
             return None
-        p0, p1 = tracks
+        p0, p1 = (self.camera.undistort(p) for p in tracks)
         flow = np.median(np.linalg.norm(p1 - p0, axis=1))
         darkness = max(1.0, self.config.dark_level / max(float(previous.image.mean()), 1.0))
         if flow < self.config.min_parallax_px:
             self.counters['no parallax'] += 1
-            return self._rotation_only(previous, current, p0, p1, flow, darkness)
-        return self._essential(previous, current, p0, p1, darkness)
+            result = self._rotation_only(previous, current, p0, p1, flow, darkness)
+        else:
+            result = self._essential(previous, current, p0, p1, darkness)
+        return self.camera.to_raw(result)
 
     def _track(self, prev_img, cur_img):
         c = self.config

@@ -23,22 +23,41 @@ DEMO_CHECKPOINT = 'brightvo_tiny_sim.safetensors'
 
 
 class NetworkFrontend:
-    """Metric relative poses from the network, each with its predicted (diagonal) covariance."""
+    """
+    Metric relative poses from the network, each with its predicted (diagonal) covariance.
+
+    ``camera`` (brightvo_core.camera.Camera): the network sees undistorted, rectified images,
+    as it was trained on; None: the images as they come.
+    """
 
     name = 'brightvo'
     metric = True
 
-    def __init__(self, predictor):
+    def __init__(self, predictor, camera=None):
         self.predictor = predictor
+        self.camera = camera
         self.counters = {}
+        self._remapped = (None, None)  # (t_ns, image) of the last current frame
+
+    def with_camera(self, camera):
+        """Return this network (the same predictor) on another camera's images."""
+        return NetworkFrontend(self.predictor, camera)
 
     def estimate(self, previous, current):
-        pose, variance = self.predictor.predict(previous.image, current.image,
+        pose, variance = self.predictor.predict(self._image(previous), self._image(current),
                                                 previous.t_ns, current.t_ns)
         T = make_transform(so3_exp(pose[3:]), pose[:3])
         # the network predicts [t, r]; the smoother wants [rotation, translation]
         covariance = np.diag(np.concatenate([variance[3:], variance[:3]]))
-        return RelativePose(previous.t_ns, current.t_ns, T, covariance, metric=True)
+        relative = RelativePose(previous.t_ns, current.t_ns, T, covariance, metric=True)
+        return relative if self.camera is None else self.camera.to_raw(relative)
+
+    def _image(self, frame):
+        if self.camera is None or self.camera.identity:
+            return frame.image
+        if self._remapped[0] != frame.t_ns:  # each frame is remapped once (current, then previous)
+            self._remapped = (frame.t_ns, self.camera.remap(frame.image))
+        return self._remapped[1]
 
 
 def demo_checkpoint():

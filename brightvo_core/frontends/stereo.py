@@ -13,15 +13,19 @@
 # limitations under the License.
 
 """
-Stereo classical front end: metric motion from a rectified stereo pair and the next left image.
+Stereo classical front end: metric motion from a stereo pair and the next left image.
 
-Corners of the previous left image are matched into its right image by KLT along the
-epipolar line (rectified: same row); their disparity gives depth Z = f B / d. The same corners
-are tracked into the current left image, and PnP with RANSAC on (3-D point, 2-D track) gives the
-metric camera motion. Like the monocular front end it enhances contrast (CLAHE), checks inlier
-counts and inflates its covariance as the image gets dark or inliers few.
+Corners of the previous left image are matched into its right image by KLT on the raw
+images; mapped into the rectified pair (brightvo_core.camera: the CameraInfos' R and P, or a
+rectification from the cameras' extrinsics), a match lies on one row and its disparity gives
+depth Z = f B / d. The same corners are tracked into the current left image, and PnP with
+RANSAC on (3-D point, undistorted 2-D track) gives the metric camera motion. Like the
+monocular front end it enhances contrast (CLAHE), checks inlier counts and inflates its
+covariance as the image gets dark or inliers few.
 """
 
+from brightvo_core.camera import stereo_cameras
+from brightvo_core.errors import DatasetError
 from brightvo_core.frontends.geometric import GeometricConfig, GeometricFrontend
 from brightvo_core.geometry import invert_transform, make_transform
 from brightvo_core.types import RelativePose
@@ -38,14 +42,19 @@ class StereoFrontend(GeometricFrontend):
     name = 'stereo'
     metric = True
 
-    def __init__(self, intrinsics, baseline_m, config=None, translation_sigma_m=0.01,
+    def __init__(self, left, right, T_left_right=None, config=None, translation_sigma_m=0.01,
                  translation_fraction=0.01):
+        """``left``, ``right``: CameraIntrinsics; T_left_right when their R, P do not rectify."""
+        cameras = stereo_cameras(left, right, T_left_right)
+        if cameras is None or not cameras[2] > 0:
+            raise DatasetError(f'cameras {left.frame_id!r} and {right.frame_id!r}: no stereo '
+                               'baseline (no Tx in the right P and no extrinsics between them)')
         # PnP on metric points pins the rotation far better than the essential matrix: on
         # simulated day and night drives the errors were 0.3-0.6 mrad per frame pair
-        super().__init__(intrinsics, config or GeometricConfig(rotation_sigma_rad=0.001))
-        if not baseline_m > 0:
-            raise ValueError(f'stereo needs a positive baseline, got {baseline_m}')
-        self.baseline_m = float(baseline_m)
+        super().__init__(left, config or GeometricConfig(rotation_sigma_rad=0.001),
+                         camera=cameras[0])
+        self.right_camera = cameras[1]
+        self.baseline_m = cameras[2]
         self.translation_sigma_m = translation_sigma_m
         self.translation_fraction = translation_fraction
         self.counters.update({'no right image': 0, 'pnp failed': 0})
@@ -67,7 +76,8 @@ class StereoFrontend(GeometricFrontend):
             self.counters['too few inliers'] += 1
             return None
         darkness = max(1.0, self.config.dark_level / max(float(previous.image.mean()), 1.0))
-        return self._pnp(previous, current, points, p1[keep], darkness)
+        p1 = self.camera.undistort(p1[keep])
+        return self.camera.to_raw(self._pnp(previous, current, points, p1, darkness))
 
     def _enhance_array(self, grey):
         if grey.dtype != np.uint8:
@@ -75,14 +85,15 @@ class StereoFrontend(GeometricFrontend):
         return self._clahe.apply(cv2.GaussianBlur(grey, (3, 3), 0))
 
     def _triangulate(self, left, right, p0):
-        """3-D points (previous left camera frame) of the corners that match across."""
+        """3-D points (previous rectified left camera frame) of the corners that match across."""
         pts = p0.reshape(-1, 1, 2).astype(np.float32)
         guess = pts.copy()
         guess[:, 0, 0] -= 5.0  # a nudge towards the right image's smaller x
         p_right, ok, _ = cv2.calcOpticalFlowPyrLK(left, right, pts, guess, winSize=(21, 11),
                                                   maxLevel=3,
                                                   flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-        p_right = p_right[:, 0].astype(np.float64)
+        p0 = self.camera.undistort(p0)
+        p_right = self.right_camera.undistort(p_right[:, 0])
         disparity = p0[:, 0] - p_right[:, 0]
         keep = ((ok[:, 0] == 1) & (np.abs(p_right[:, 1] - p0[:, 1]) < _MAX_ROW_ERROR_PX)
                 & (disparity > _MIN_DISPARITY_PX))

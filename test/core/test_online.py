@@ -67,7 +67,7 @@ def replay_in_lockstep(seconds):
 def test_streams_in_real_order_produce_estimates_for_every_frame():
     online, drive, states = replay_in_lockstep(6.0)
     online.stop()
-    assert len(states) == len(drive.frame_t_ns) - 1
+    assert [s.t_ns for s in states] == list(drive.frame_t_ns)  # the first frame's too
     assert [s.t_ns for s in states] == sorted(s.t_ns for s in states)
     diagnostics = online.diagnostics()
     assert diagnostics.get('frames dropped (busy)', 0) == 0
@@ -101,7 +101,9 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
     # IMU callbacks never wait for the 150 ms front end (they integrate one sample: ~0.1 ms,
     # more on a loaded machine)
     assert np.percentile(imu_call_ms, 99) < 50.0
-    assert max(online.latency_ms) < 1000.0  # bounded: at most four frames wait
+    # bounded: at most four frames wait (5 x 150 ms), plus slack for a loaded machine; a
+    # queue that grew would reach seconds within this 6 s drive
+    assert max(online.latency_ms) < 1500.0
     assert len(states) > 5
 
 

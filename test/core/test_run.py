@@ -109,3 +109,15 @@ def test_bag_without_camera_is_a_clear_error(tmp_path, capsys):
                                                                     [0, 0, 9.81])))
     assert main(['run', str(path), '--out', str(tmp_path / 'out')]) == 2
     assert 'no /camera/camera_info' in capsys.readouterr().err
+
+
+def test_run_on_a_recording_cut_short(bag, tmp_path, capsys, caplog):
+    # a recorder killed mid-write: no summary, a chunk cut in half
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
+    with caplog.at_level('WARNING'):
+        assert main(['run', str(cut), '--out', str(tmp_path / 'run'), '--no-compare']) == 0
+    warnings = [r.message for r in caplog.records if 'cut short' in r.message]
+    assert len(warnings) == 1, warnings
+    metrics = json.loads((tmp_path / 'run' / 'metrics.json').read_text())
+    assert 30 <= metrics['frames'] <= 45  # about half of the 80 frames

@@ -24,15 +24,17 @@ from pathlib import Path
 
 from brightvo_core.cli import main
 from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
+from brightvo_core.evaluation.trajectory import read_kitti
 from conftest import shared_path
+import numpy as np
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
 
-def run(bag, config, out, capsys):
+def run(bag, config, out, capsys, extra=()):
     code = main(['run', str(bag), '--config', str(CONFIG / config), '--out', str(out),
-                 '--no-compare'])
+                 '--no-compare', *extra])
     printed = capsys.readouterr()
     assert code == 0, printed.out + printed.err
     return json.loads((out / 'metrics.json').read_text())
@@ -54,7 +56,18 @@ def test_kitti_config_on_converted_kitti_odometry(tmp_path, capsys):
     assert main(['convert', 'kitti', '--odometry', str(root), '--sequence', '01',
                  '--compress', '--out', str(bag)]) == 0
     metrics = run(bag, 'kitti.yaml', tmp_path / 'run', capsys)
-    assert metrics['frames'] >= 40 and metrics['fused']['ate_rmse_m'] < 5.0
+    assert metrics['frontend_in_use'] == 'stereo' and metrics['frames'] == 51  # = images
+    # trajectory.kitti in the devkit's convention: camera 0 in the first camera's frame
+    ours = read_kitti(tmp_path / 'run' / 'trajectory.kitti').poses
+    np.testing.assert_allclose(ours[0], np.eye(4), atol=1e-9)
+    assert len(ours) == 51
+    code = main(['evaluate', '--est', str(tmp_path / 'run' / 'trajectory.kitti'), '--gt',
+                 str(root / 'poses' / '01.txt'), '--align', 'none',
+                 '--json'])
+    unaligned = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    # measured: 2.89 m RMSE, 5.7 m max over 51.8 m (the stereo scale runs 6-22 % long on
+    # this highway stretch); a body-frame file would be tens of metres off
+    assert code == 0 and unaligned['n_poses'] == 51 and unaligned['ate_rmse_m'] < 4.0
 
 
 def test_kic4r_config_on_converted_kic4r_layout(tmp_path, capsys):
@@ -66,21 +79,30 @@ def test_kic4r_config_on_converted_kic4r_layout(tmp_path, capsys):
     assert metrics['frames'] >= 35 and metrics['fused']['ate_rmse_m'] < 1.0
 
 
-def test_euroc_config_on_converted_euroc(tmp_path, capsys):
+@pytest.fixture(scope='module')
+def euroc_bag(tmp_path_factory):
     mav0 = shared_path('euroc_V1_01_micro', 'mav0')
-    bag = tmp_path / 'euroc.mcap'
+    bag = tmp_path_factory.mktemp('euroc') / 'euroc.mcap'
     assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
-    metrics = run(bag, 'euroc.yaml', tmp_path / 'run', capsys)
-    assert metrics['frames'] >= 90  # 95 images, the MAV standing still
+    return bag
+
+
+@pytest.mark.parametrize('camera', ['stereo', 'mono'])
+def test_euroc_config_on_converted_euroc(euroc_bag, tmp_path, capsys, camera):
+    # the real snippet: a MAV standing, a biased gyro, k1 = -0.28, a pair not rectified
+    metrics = run(euroc_bag, 'euroc.yaml', tmp_path / 'run', capsys,
+                  ['--mono'] if camera == 'mono' else [])
+    assert metrics['frontend_in_use'] == ('stereo' if camera == 'stereo' else 'geometric')
+    assert metrics['frames'] >= 90  # 95 images
     assert metrics['counters'].get('keyframes without IMU', 0) == 0
+    assert metrics['counters'].get('resets', 0) == 0
+    # measured: stereo 3 / 8 mm, mono 2 / 5 mm (fused / published odometry)
+    assert metrics['fused']['ate_rmse_m'] < 0.02 and metrics['fused_odom']['ate_rmse_m'] < 0.02
 
 
-def test_a_topic_the_bag_lacks_is_one_clear_error(tmp_path, capsys):
-    mav0 = shared_path('euroc_V1_01_micro', 'mav0')
-    bag = tmp_path / 'euroc.mcap'
-    assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
+def test_a_topic_the_bag_lacks_is_one_clear_error(euroc_bag, tmp_path, capsys):
     capsys.readouterr()
-    code = main(['run', str(bag), '--config', str(CONFIG / 'sim.yaml'), '--out',
+    code = main(['run', str(euroc_bag), '--config', str(CONFIG / 'sim.yaml'), '--out',
                  str(tmp_path / 'run')])
     err = capsys.readouterr().err
     assert code != 0 and 'Traceback' not in err

@@ -24,6 +24,7 @@ exposure, shot and read noise, motion blur, gamma and 8-bit quantisation.
 
 from dataclasses import dataclass
 
+from brightvo_core.datasets.simulator.lens import Lens
 from brightvo_core.datasets.simulator.world import GROUND_RES_M
 import cv2
 import numpy as np
@@ -81,6 +82,9 @@ class Renderer:
     def __init__(self, world, intrinsics, lighting, seed=0):
         self.world = world
         self.lighting = lighting
+        # a distorting lens: the scene is cast as a wider pinhole image, then warped
+        self.lens = Lens(intrinsics) if intrinsics.distorted else None
+        intrinsics = self.lens.canvas if self.lens else intrinsics
         self.width, self.height = intrinsics.width, intrinsics.height
         self.seed = seed
         # camera rays (optical: z forward, x right, y down; z = 1) are separable: x depends on
@@ -116,6 +120,8 @@ class Renderer:
         image = self._lamp_glow(image, T_cam_world)
         if self.lighting.rain:
             image = self._rain(image, rng)
+        if self.lens:
+            image = self.lens.warp(image)
         return self._sensor(image, speed_m_s, rng)
 
     def _world_rays(self, R, rows=slice(None), cols=slice(None)):

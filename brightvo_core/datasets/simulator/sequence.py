@@ -82,6 +82,8 @@ class SimulationSpec:
     # camera's for the same instant) with per-sample jitter; the truth is unchanged
     imu_offset_ms: float = 0.0
     imu_jitter_ms: float = 0.0
+    # both cameras seen through this plumb_bob lens (k1, k2, p1, p2), in CameraInfo and calib
+    distortion: tuple = ()
 
     def validate(self):
         if self.condition not in CONDITIONS:
@@ -97,6 +99,10 @@ class SimulationSpec:
                 0.0 <= self.imu_jitter_ms < 500.0 / self.imu_hz):
             raise DatasetError('IMU offset beyond 500 ms, or jitter not below half a sample '
                                f'period ({500.0 / self.imu_hz:.2f} ms)')
+        if self.distortion and (len(self.distortion) != 4
+                                or max(abs(float(d)) for d in self.distortion) > 1.0):
+            raise DatasetError(f'distortion {self.distortion}: expected k1, k2, p1, p2, each '
+                               'within +-1')
         return self
 
     @property
@@ -104,7 +110,9 @@ class SimulationSpec:
         k = KITTI_INTRINSICS
         s = self.scale
         return CameraIntrinsics(round(k.width * s), round(k.height * s), k.fx * s,
-                                k.fy * s, k.cx * s, k.cy * s, frame_id=k.frame_id)
+                                k.fy * s, k.cx * s, k.cy * s, 'plumb_bob',
+                                (*self.distortion, 0.0) if self.distortion else (),
+                                frame_id=k.frame_id)
 
 
 def _calib_rows(intrinsics):
@@ -117,7 +125,11 @@ def _calib_rows(intrinsics):
     def row(name, matrix):
         return f'{name}: ' + ' '.join(f'{v:.12e}' for v in matrix.reshape(-1)) + '\n'
 
-    return row('P0', P0) + row('P1', P1) + row('T_cam_imu', T_cam_imu[:3])
+    rows = row('P0', P0) + row('P1', P1) + row('T_cam_imu', T_cam_imu[:3])
+    if intrinsics.distorted:  # not a KITTI row: plumb_bob k1 k2 p1 p2 k3 of both cameras
+        D = np.array(intrinsics.distortion)
+        rows += row('D0', D) + row('D1', D)
+    return rows
 
 
 def simulate(spec, out_dir, progress=None, overwrite=False):
@@ -143,7 +155,8 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
     with atomic_output(out_dir) as tmp:
         seq = tmp / 'sequences' / '00'
         (seq / 'image_0').mkdir(parents=True)
-        (seq / 'image_1').mkdir()
+        if spec.stereo:
+            (seq / 'image_1').mkdir()
         (tmp / 'poses').mkdir()
         with BagWriter(tmp / 'sim.mcap') as bag:
             _write_static(bag, intrinsics)

@@ -87,9 +87,9 @@ def test_fused_beats_vo_only_and_imu_only(config, drive, fused):
     assert results['fused']['kitti_t_rel_pct'] < results['vo']['kitti_t_rel_pct']
 
 
-def test_every_frame_after_the_first_gets_an_estimate(drive, fused):
+def test_every_frame_gets_an_estimate(drive, fused):
     pipeline, states = fused
-    assert len(states) == len(drive.frame_t_ns) - 1
+    assert sorted(states) == list(drive.frame_t_ns)  # the first frame's, where it starts
     assert pipeline.counters['resets'] == 0
     statuses = [states[t].status for t in sorted(states)]
     assert statuses[0] is EstimatorStatus.INITIALISING
@@ -155,10 +155,9 @@ def test_vo_only_without_any_imu(config, drive):
     pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam))
     states = {}
     for frame in drive.frames():  # no IMU sample at all
-        state = pipeline.add_image(frame)
-        if state is not None:
-            states[frame.t_ns] = state
-    assert len(states) == len(drive.frame_t_ns) - 1
+        for state in pipeline.add_image(frame):
+            states[state.t_ns] = state
+    assert sorted(states) == list(drive.frame_t_ns)  # one per frame, the first one's too
     assert {s.status for s in states.values() if s.t_ns > 3 * S} == {EstimatorStatus.VO_ONLY}
     assert evaluate(*trajectories(states, drive))['kitti_t_rel_pct'] < 5.0
 
@@ -274,9 +273,8 @@ def test_imu_rate_propagation_follows_the_truth(config, drive, fused):
                 step_est = invert_transform(keyframe_truth[0]) @ state.T_world_body
                 errors.append(np.linalg.norm(step_true[:3, 3] - step_est[:3, 3]))
         else:
-            state = pipeline.add_image(item)
-            if state is not None:
-                keyframe_truth = (state.T_world_body, drive.truth[item.t_ns])
+            for state in pipeline.add_image(item):
+                keyframe_truth = (state.T_world_body, drive.truth[state.t_ns])
     assert len(errors) > 5000
     assert np.median(errors) < 0.02  # within 0.1 s of the last keyframe
 
@@ -320,9 +318,8 @@ def test_gnss_bounds_the_drift(config):
             elif hasattr(item, 'latitude_deg'):
                 pipeline.add_gnss(item)
             else:
-                state = pipeline.add_image(item)
-                if state is not None:
-                    states[item.t_ns] = state
+                for state in pipeline.add_image(item):
+                    states[state.t_ns] = state
         results[use_gnss] = (pipeline, evaluate(*trajectories(states, drive)))
     without, with_gnss = results[False][1], results[True][1]
     pipeline = results[True][0]

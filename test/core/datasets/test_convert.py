@@ -22,6 +22,7 @@ from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
 from brightvo_core.errors import DatasetError
 from brightvo_core.evaluation.trajectory import read_kitti, read_times
 from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample, OdometrySample
+from conftest import shared_path
 import cv2
 import numpy as np
 import pytest
@@ -213,7 +214,7 @@ def test_euroc_layout_converts_with_imu_intrinsics_and_extrinsics(tmp_path):
     assert len(values['/cam0/image_raw']) == 5 and len(values['/imu0']) == 50
     info = values['/cam0/camera_info'][0]
     assert (info.fx, info.cx, info.width, info.distortion_model) == (458.654, 367.215, 32,
-                                                                     'radtan')
+                                                                     'plumb_bob')
     assert values['/cam0/image_raw'][0].t_ns == 1403636579763555584
     statics = {t.child_frame: t.T_parent_child for t in values['/tf_static'][0]}
     assert statics['cam0'][0, 1] == pytest.approx(-0.999880929698)
@@ -244,3 +245,23 @@ def test_missing_euroc_image_is_named(tmp_path):
     mav0 = make_euroc(tmp_path / 'euroc', missing=(3,))
     with pytest.raises(DatasetError, match=r'\.png: missing or not a readable image'):
         convert_sequence(EurocSequence(mav0), tmp_path / 'out.mcap')
+
+
+def test_real_euroc_converts_both_cameras_rectified_and_its_ground_truth(tmp_path):
+    from brightvo_core.camera import stereo_cameras
+
+    mav0 = shared_path('euroc_V1_01_micro', 'mav0')
+    out = tmp_path / 'euroc.mcap'
+    assert main(['convert', 'euroc', str(mav0), '--out', str(out)]) == 0
+    values = read_back(out)
+    assert len(values['/cam0/image_raw']) == len(values['/cam1/image_raw']) == 95
+    left, right = values['/cam0/camera_info'][0], values['/cam1/camera_info'][0]
+    # raw K and D (k3 = 0 added), the rectification in R and P, as a stereo calibration has it
+    assert left.distortion_model == 'plumb_bob' and left.distortion[0] == -0.28340811
+    assert len(left.distortion) == 5 and left.fx == 458.654
+    assert right.baseline_m == pytest.approx(0.1101, abs=2e-4)  # |t| between the two T_BS
+    assert stereo_cameras(left, right) is not None
+    statics = {t.child_frame: t.T_parent_child for t in values['/tf_static'][0]}
+    assert statics['cam1'][1, 3] == pytest.approx(0.0453689425024)
+    gt = values['/ground_truth/odom']
+    assert len(gt) == 95 and gt[0].T_world_body[0, 3] == pytest.approx(0.878895)

@@ -158,12 +158,35 @@ def test_missing_non_bag_and_truncated_files(tmp_path):
     unknown.write_bytes(b'#ROSBAG V2.0\n')
     with pytest.raises(DatasetError, match='not a readable ROS 2 bag'):
         BagReader(unknown).__enter__()
-    good = write_sample_bag(tmp_path / 'good.mcap')
+
+
+@pytest.mark.parametrize('fraction', [0.3, 0.6, 0.97])
+def test_a_truncated_mcap_gives_its_complete_messages(tmp_path, caplog, fraction):
+    from mcap.stream_reader import StreamReader
+
+    good = write_sample_bag(tmp_path / 'good.mcap', n_images=40)
     cut = tmp_path / 'cut.mcap'
-    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
-    with pytest.raises(DatasetError, match='cut.mcap'):
-        with BagReader(cut) as bag:
-            list(bag.messages())
+    cut.write_bytes(good.read_bytes()[: int(good.stat().st_size * fraction)])
+    with BagReader(good) as bag:
+        everything = [(m.topic, m.log_t_ns) for m in bag.messages()]
+    with caplog.at_level('WARNING'), BagReader(cut) as bag:
+        read = [(m.topic, m.log_t_ns) for m in bag.messages()]
+        counted = bag.message_count()
+    warnings = [r.message for r in caplog.records if r.levelname == 'WARNING']
+    assert len(warnings) == 1 and 'cut.mcap: cut short' in warnings[0], warnings
+    # an independent reader, front to back, until the cut
+    independent = set()
+    with open(cut, 'rb') as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if type(record).__name__ == 'Message':
+                    independent.add(record.log_time)
+        except Exception:  # noqa: BLE001 - it stops at the cut, by whatever error
+            pass
+    assert 0 < len(read) == counted <= len(everything)  # 97 %: only the summary is cut
+    assert set(read) <= set(everything)
+    assert independent <= {t for _, t in read}  # every complete message, and more
+    assert [t for _, t in read] == sorted(t for _, t in read)
 
 
 def write_bag_with_bad_messages(path):
