@@ -32,6 +32,40 @@ from brightvo_core.datasets.messages import (
 from brightvo_core.errors import BrightVOError
 
 FUTURE_TOLERANCE_NS = 1_000_000_000
+MISSING_WARN_FRACTION = 0.02
+
+
+class StampGaps:
+    """
+    Images missing from a camera stream, told by gaps in its stamps.
+
+    A gap of k nominal intervals (the median of the recent regular ones) is k - 1 missing
+    images: a driver that skipped them, or a transport that lost them (best-effort DDS drops
+    large raw images from a reliable publisher).
+    """
+
+    def __init__(self, history=50):
+        self.received = 0
+        self.missing = 0
+        self._last_ns = None
+        self._intervals = collections.deque(maxlen=history)
+
+    def add(self, t_ns):
+        last, self._last_ns = self._last_ns, t_ns
+        self.received += 1
+        if last is None or t_ns <= last:
+            return  # the first image, or time went back (a bag loop): start over
+        dt = t_ns - last
+        nominal = (sorted(self._intervals)[len(self._intervals) // 2]
+                   if len(self._intervals) >= 5 else None)
+        if nominal and dt > 1.5 * nominal:
+            self.missing += round(dt / nominal) - 1
+        else:
+            self._intervals.append(dt)  # only regular intervals teach the rate
+
+    @property
+    def missing_fraction(self):
+        return self.missing / max(self.missing + self.received, 1)
 
 
 class SensorIntake:
@@ -51,6 +85,7 @@ class SensorIntake:
         self._first_waiting_ns = None  # when the first image without camera_info came
         self._waiting = None  # the newest image without camera_info: (msg, compressed)
         self._last_imu_ns = None
+        self.gaps = StampGaps()
 
     def _skip(self, reason, detail=''):
         self.skipped[reason] += 1
@@ -107,6 +142,12 @@ class SensorIntake:
                               f'{size[0]}x{size[1]}, camera_info {expected[0]}x{expected[1]}')
         if self._future(frame.t_ns):
             return self._skip('image stamp in the future')
+        self.gaps.add(frame.t_ns)
+        if self.gaps.received >= 20 and self.gaps.missing_fraction > MISSING_WARN_FRACTION:
+            self.warn(f'{self.gaps.missing} of {self.gaps.missing + self.gaps.received} images '
+                      'missing (gaps in their stamps): lost on the way? Large raw images from a '
+                      'reliable publisher need a reliable subscription over DDS (qos_overrides.'
+                      '<image topic>.subscription.reliability:=reliable)')
         return frame
 
     def imu(self, msg):

@@ -289,6 +289,7 @@ class VoNode(Node):
         values.update(self.counters)
         values.update({f'skipped: {k}': v for k, v in self.intake.skipped.items()})
         values.update({f'skipped (right): {k}': v for k, v in self.right_intake.skipped.items()})
+        values['images missing (stamp gaps)'] = self.intake.gaps.missing
         values['publish_tf'] = self.tf.status(self.options.publish_tf)
         if self.pairing is not None:
             values['camera'] = 'stereo' if self.pairing.stereo else 'monocular'

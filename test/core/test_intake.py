@@ -135,3 +135,22 @@ def test_gnss_fixes_pass_and_bad_ones_are_skipped(intake, enc):
     good.latitude = float('nan')
     assert intake.gnss(good) is None
     assert intake.skipped['bad gnss'] == 1
+
+
+def test_images_missing_from_the_stream_are_counted_and_warned(intake, enc):
+    intake.camera_info(enc.camera_info(0, INTRINSICS))
+    dt = S // 20
+    stamps = [i * dt + (i % 3) * 1000 for i in range(100) if i % 4 != 3]  # every 4th lost
+    for t in stamps:
+        assert intake.image(image(enc, t)) is not None
+    # 25 lost: the last is never seen missing, the first comes before the rate is known
+    assert intake.gaps.received == 75 and intake.gaps.missing == 23
+    assert any('images missing (gaps in their stamps)' in w and 'reliability:=reliable' in w
+               for w in intake.warnings)
+
+
+def test_a_regular_stream_and_a_bag_loop_miss_nothing(intake, enc):
+    intake.camera_info(enc.camera_info(0, INTRINSICS))
+    for t in [i * S // 10 for i in range(40)] + [i * S // 10 for i in range(40)]:
+        intake.image(image(enc, t))
+    assert intake.gaps.missing == 0 and not intake.warnings

@@ -76,12 +76,12 @@ def reference(bag, frontend, mono=False, imu=True):
     return metrics['ate_rmse_m'], result.ground_truth, config
 
 
-def image_stamps(bag, duration_s=0.0):
+def image_stamps(bag, duration_s=0.0, topic=None):
     from brightvo_core.datasets.rosbag import BagReader
 
     with BagReader(bag) as reader:
         end = reader.start_time_ns + duration_s * 1e9 if duration_s else None
-        topic = next(t for t in LEFT_IMAGE_TOPICS if t in reader.topics)
+        topic = topic or next(t for t in LEFT_IMAGE_TOPICS if t in reader.topics)
         return [log_t for _, _, log_t, _ in reader.raw_messages([topic])
                 if end is None or log_t <= end]
 
@@ -118,7 +118,7 @@ def assert_clean_stop(node, sig):
 
 
 def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
-                         diagnostics=None):
+                         diagnostics=None, abs_tolerance_m=0.0):
     from brightvo_core.evaluation.report import evaluate
     from brightvo_core.runner import ground_truth_trajectory
 
@@ -131,7 +131,7 @@ def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
         assert np.all(np.linalg.eigvalsh(0.5 * (cov + cov.T)) > 0), f'{label}: {cov}'
     ate = evaluate(odometry_trajectory(odometry), ground_truth_trajectory(truth),
                    config.evaluation)['ate_rmse_m']
-    assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE), (
+    assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE, abs=abs_tolerance_m), (
         f'{label}: node ATE {ate:.3f} m, brightvo run {reference_ate:.3f} m; {diagnostics}')
     return ate
 
@@ -292,5 +292,50 @@ def test_an_integer_is_a_valid_float_parameter(domain, collector):
     node = NodeProcess(domain, {'imu.gyro_noise_rad_s_sqrthz': 1, 'tf_timeout_s': 2})
     try:
         collector.wait_ready()
+    finally:
+        assert_clean_stop(node, signal.SIGINT)
+
+
+def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, tmp_path):
+    """The real EuRoC snippet: raw distorted images, a pair rectified by its CameraInfos."""
+    from brightvo_core import runner
+    from brightvo_core.cli import main
+    from brightvo_core.config import load_config
+    mav0 = ROOT.parent / 'shared' / 'data' / 'euroc_V1_01_micro' / 'mav0'
+    if not mav0.is_dir():
+        pytest.skip(f'reference data not present: {mav0}')
+    bag = tmp_path / 'euroc.mcap'
+    assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
+    params_file = ROOT / 'config' / 'euroc.yaml'
+    config = runner.bag_extrinsics(bag, load_config(params_file))
+    result = runner.run_pass(bag, config, runner.make_frontend('geometric', bag, config))
+    reference_ate = runner.metrics_against(result.states, result.ground_truth, config,
+                                           odom=True)['ate_rmse_m']
+    # no tf2_ros here: the extrinsics (cam0's T_BS) come in as parameters
+    ext = config.extrinsics
+    params = {'image_transport': 'raw', 'extrinsics.body_cam_xyz_m': list(ext.body_cam_xyz_m),
+              'extrinsics.body_cam_quat_xyzw': list(ext.body_cam_quat_xyzw),
+              # raw 752x480 at 20 Hz from a reliable publisher: a best-effort subscription
+              # (the default, REP 2003) lost a third of them in DDS here, and the node says
+              # so (stamp gaps); the IMU stays best effort (reliable, it came 100+ ms late)
+              **{f'qos_overrides.{topic}.subscription.reliability': 'reliable'
+                 for topic in ('/cam0/image_raw', '/cam1/image_raw')}}
+    remaps = dict(remappings({'image': '/cam0/image_raw', 'camera_info': '/cam0/camera_info',
+                              'right_image': '/cam1/image_raw',
+                              'right_camera_info': '/cam1/camera_info', 'imu': '/imu0'}))
+    node = NodeProcess(domain, params, params_file=params_file, remaps=remaps)
+    try:
+        collector.wait_ready()
+        play(domain, bag, '--wait-for', '/cam0/image_raw', '/cam0/camera_info', '--raw',
+             '--qos', 'reliable')
+        settle(collector)
+        diagnostics = collector.diagnostics
+        assert diagnostics.get('camera') == 'stereo', diagnostics
+        assert diagnostics['images missing (stamp gaps)'] == '0', diagnostics
+        assert 'sync images without IMU (waited too long)' not in diagnostics, str(diagnostics)
+        ate = assert_good_odometry(collector.odometry, image_stamps(bag, topic='/cam0/image_raw'),
+                                   result.ground_truth, config, reference_ate, 'euroc stereo',
+                                   diagnostics, abs_tolerance_m=0.002)
+        assert ate < 0.02  # the MAV stands: under 2 cm
     finally:
         assert_clean_stop(node, signal.SIGINT)
