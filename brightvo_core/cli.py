@@ -158,7 +158,8 @@ def cmd_simulate(args):
                           imu_hz=args.imu_hz, compress=args.compress,
                           gnss_hz=args.gnss_hz, imu_offset_ms=args.imu_offset_ms,
                           imu_jitter_ms=args.imu_jitter_ms, stereo=not args.mono,
-                          distortion=tuple(args.distortion or ())).validate()
+                          distortion=tuple(args.distortion or ()), drop_fraction=args.drop,
+                          reorder_ms=args.reorder_ms).validate()
     total = int(spec.duration_s * spec.camera_hz)
     with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
         summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
@@ -189,6 +190,10 @@ def add_simulate(sub):
                    help='uniform jitter of each IMU stamp, below half a sample (fault)')
     p.add_argument('--distortion', type=_floats(4), metavar='K1,K2,P1,P2',
                    help='render through this plumb_bob lens (fault; in CameraInfo and calib)')
+    p.add_argument('--drop', type=float, default=0.0, metavar='FRACTION',
+                   help='lose this fraction of image and IMU messages in the bag (fault)')
+    p.add_argument('--reorder-ms', type=float, default=0.0, metavar='MS',
+                   help='messages arrive up to MS late, out of stamp order (fault)')
     p.add_argument('--mono', action='store_true', help='the left camera only')
     p.add_argument('--gnss-hz', type=float, default=0.0,
                    help='also write NavSatFix at this rate (0.5 m noise; default off)')

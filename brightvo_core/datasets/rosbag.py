@@ -58,6 +58,7 @@ def jazzy_typestore():
 
 
 _TYPESTORE = None
+REORDER_TOLERANCE_NS = 500_000_000
 _CUT_SHORT_WARNED = set()  # (path, size) of each cut-short bag warned about
 
 
@@ -98,7 +99,8 @@ class BagReader:
 
     ``on_error='raise'`` (default) raises DatasetError at the first bad message, naming bag,
     topic, message index and field; ``'skip'`` skips it, counts it in ``stats`` and logs it.
-    Header stamps must not go backwards within a topic (TF topics excepted).
+    Header stamps must not go backwards within a topic (TF topics excepted) by more than
+    REORDER_TOLERANCE_NS: a recording keeps arrival order, and a transport may reorder a little.
     """
 
     def __init__(self, path, on_error='raise'):
@@ -247,10 +249,12 @@ class BagReader:
         t_ns = getattr(value, 't_ns', None)
         if t_ns is not None:
             previous = last_stamp.get(topic)
-            if previous is not None and t_ns < previous:
+            # a message that arrived a little late is a reorder (the ingest path sorts it);
+            # a stamp far behind the topic's newest is a broken one
+            if previous is not None and t_ns < previous - REORDER_TOLERANCE_NS:
                 return self._bad(topic, f'{where}: header stamp {t_ns} ns goes backwards '
-                                        f'(previous {previous} ns)', None)
-            last_stamp[topic] = t_ns
+                                        f'(newest before it {previous} ns)', None)
+            last_stamp[topic] = max(t_ns, previous or t_ns)
         self.stats.of(topic).decoded += 1
         return value
 

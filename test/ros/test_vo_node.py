@@ -326,8 +326,10 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
     node = NodeProcess(domain, params, params_file=params_file, remaps=remaps)
     try:
         collector.wait_ready()
+        # half speed: at 1x, on 2 cores under the whole suite, the stereo front end (40 ms a
+        # frame at 20 Hz) had the node drop 3 frames as busy, by design (the newest wins)
         play(domain, bag, '--wait-for', '/cam0/image_raw', '/cam0/camera_info', '--raw',
-             '--qos', 'reliable')
+             '--qos', 'reliable', '--rate', '0.5')
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'stereo', diagnostics

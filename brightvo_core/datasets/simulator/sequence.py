@@ -84,6 +84,11 @@ class SimulationSpec:
     imu_jitter_ms: float = 0.0
     # both cameras seen through this plumb_bob lens (k1, k2, p1, p2), in CameraInfo and calib
     distortion: tuple = ()
+    # transport faults, in the bag only (the KITTI-layout files stay whole): each image and
+    # IMU message lost with this probability, and each one's arrival (log time) late by up
+    # to reorder_ms, so messages arrive out of stamp order
+    drop_fraction: float = 0.0
+    reorder_ms: float = 0.0
 
     def validate(self):
         if self.condition not in CONDITIONS:
@@ -103,6 +108,9 @@ class SimulationSpec:
                                 or max(abs(float(d)) for d in self.distortion) > 1.0):
             raise DatasetError(f'distortion {self.distortion}: expected k1, k2, p1, p2, each '
                                'within +-1')
+        if not (0.0 <= self.drop_fraction < 0.5 and 0.0 <= self.reorder_ms <= 1000.0):
+            raise DatasetError(f'drop fraction {self.drop_fraction} outside 0..0.5 or reorder '
+                               f'{self.reorder_ms} ms outside 0..1000 ms')
         return self
 
     @property
@@ -212,11 +220,31 @@ def _write_static(bag, intrinsics):
     bag.write(TOPICS['tf_static'], START_NS, bag.encoder.tf(tf))
 
 
-def _write_image(bag, spec, topic, frame):
+class _Transport:
+    """The faults between sensor and bag: lost messages, late arrivals (seeded)."""
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.rng = np.random.default_rng(spec.seed + 5)
+        self.lost = 0
+
+    def arrival_ns(self, t_ns):
+        """Log time of a message stamped t_ns, or None when it is lost."""
+        if self.spec.drop_fraction and self.rng.random() < self.spec.drop_fraction:
+            self.lost += 1
+            return None
+        late = self.rng.uniform(0.0, self.spec.reorder_ms) if self.spec.reorder_ms else 0.0
+        return t_ns + round(late * 1e6)
+
+
+def _write_image(bag, spec, topic, frame, transport):
+    arrival = transport.arrival_ns(frame.t_ns)
+    if arrival is None:
+        return
     if spec.compress:
-        bag.write(topic + '/compressed', frame.t_ns, bag.encoder.compressed_image(frame))
+        bag.write(topic + '/compressed', arrival, bag.encoder.compressed_image(frame))
     else:
-        bag.write(topic, frame.t_ns, bag.encoder.image(frame))
+        bag.write(topic, arrival, bag.encoder.image(frame))
 
 
 def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
@@ -250,6 +278,7 @@ def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
 def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_dt_ns,
                   progress):
     enc = bag.encoder
+    transport = _Transport(spec)
     times, poses, mean_levels = [], [], []
     imu_next = 0
     T_cam0_world = None
@@ -258,16 +287,18 @@ def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_d
         # each sample arrives when it was measured, stamped by the IMU's clock
         while imu_next < len(imu) and imu[imu_next][0].t_ns <= t_ns:
             true, stamped = imu[imu_next]
-            bag.write(TOPICS['imu'], true.t_ns, enc.imu(stamped))
+            arrival = transport.arrival_ns(true.t_ns)
+            if arrival is not None:
+                bag.write(TOPICS['imu'], arrival, enc.imu(stamped))
             imu_next += 1
         cv2.imwrite(str(seq / 'image_0' / f'{i:06d}.png'), image)
         left = ImageFrame(t_ns, image, 'mono8', KITTI_INTRINSICS.frame_id)
-        _write_image(bag, spec, TOPICS['image'], left)
+        _write_image(bag, spec, TOPICS['image'], left, transport)
         bag.write(TOPICS['camera_info'], t_ns, enc.camera_info(t_ns, spec.intrinsics))
         if right is not None:
             cv2.imwrite(str(seq / 'image_1' / f'{i:06d}.png'), right)
             _write_image(bag, spec, TOPICS['right_image'],
-                         ImageFrame(t_ns, right, 'mono8', 'camera_right_optical'))
+                         ImageFrame(t_ns, right, 'mono8', 'camera_right_optical'), transport)
             bag.write(TOPICS['right_camera_info'], t_ns,
                       enc.camera_info(t_ns, _right_intrinsics(spec.intrinsics)))
         bag.write(TOPICS['ground_truth'], t_ns, enc.odometry_sample(OdometrySample(
@@ -283,4 +314,4 @@ def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_d
     (seq / 'times.txt').write_text(''.join(f'{t}\n' for t in times))
     (root / 'poses' / '00.txt').write_text(''.join(
         ' '.join(f'{v:.9e}' for v in T[:3].reshape(-1)) + '\n' for T in poses))
-    return {'mean_grey_level': float(np.mean(mean_levels))}
+    return {'mean_grey_level': float(np.mean(mean_levels)), 'messages_lost': transport.lost}

@@ -192,7 +192,8 @@ def test_a_truncated_mcap_gives_its_complete_messages(tmp_path, caplog, fraction
 def write_bag_with_bad_messages(path):
     with BagWriter(path) as bag:
         enc = bag.encoder
-        for i, t in enumerate([10, 20, 15, 30]):  # the third goes backwards
+        # the third goes back 5 s (a reorder tolerated: under 0.5 s), the fifth 3 ms
+        for i, t in enumerate([10 * S, 20 * S, 15 * S, 30 * S, 30 * S - 3_000_000]):
             bag.write('/imu', 100 + i, enc.imu(ImuSample(t, [0, 0, 0], [0, 0, 9.8])))
         broken = enc.image(ImageFrame(40, np.zeros((4, 4), np.uint8)))
         broken.step = 2  # narrower than the width: invalid
@@ -211,7 +212,7 @@ def test_bad_messages_are_skipped_and_counted_in_skip_mode(tmp_path):
     path = write_bag_with_bad_messages(tmp_path / 'bad.mcap')
     with BagReader(path, on_error='skip') as bag:
         values = [m.value for m in bag.messages()]
-    assert [v.t_ns for v in values] == [10, 20, 30]
+    assert [v.t_ns for v in values] == [10 * S, 20 * S, 30 * S, 30 * S - 3_000_000]
     assert bag.stats.skipped == 2
     assert bag.stats.of('/camera/image_raw').skipped == 1
     assert 'step: 2 bytes per row' in bag.stats.of('/camera/image_raw').last_error
