@@ -115,3 +115,32 @@ def test_every_config_loads(name):
     from brightvo_core.config import load_config
 
     assert load_config(CONFIG / name).imu.max_wait_s > 0
+
+
+def test_euroc_rectified_from_tf_static_without_rectified_infos(euroc_bag, tmp_path, capsys):
+    # a driver's CameraInfos: raw K and D only (R = I, no Tx in the right P); the pair is
+    # rectified from both cameras' poses on /tf_static
+    import dataclasses
+
+    from brightvo_core.datasets.rosbag import BagReader, BagWriter
+    from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample
+
+    plain = tmp_path / 'plain.mcap'
+    with BagReader(euroc_bag) as bag, BagWriter(plain) as out:
+        enc = out.encoder
+        for m in bag.messages():
+            if isinstance(m.value, CameraIntrinsics):
+                raw = dataclasses.replace(m.value, baseline_m=0.0, rectification=(),
+                                          projection=())
+                out.write(m.topic, m.log_t_ns, enc.camera_info(m.log_t_ns, raw))
+            elif isinstance(m.value, ImageFrame):
+                out.write(m.topic, m.log_t_ns, enc.image(m.value))
+            elif isinstance(m.value, ImuSample):
+                out.write(m.topic, m.log_t_ns, enc.imu(m.value))
+            elif m.topic == '/tf_static':
+                out.write(m.topic, m.log_t_ns, enc.tf(m.value))
+            else:
+                out.write(m.topic, m.log_t_ns, enc.odometry_sample(m.value))
+    metrics = run(plain, 'euroc.yaml', tmp_path / 'run', capsys)
+    assert metrics['frontend_in_use'] == 'stereo' and metrics['frames'] >= 90
+    assert metrics['fused']['ate_rmse_m'] < 0.02 and metrics['fused_odom']['ate_rmse_m'] < 0.02

@@ -29,8 +29,10 @@ which must end the process within 3 s without a traceback.
 
 import dataclasses
 import functools
+from pathlib import Path
 import signal
 import subprocess
+import tempfile
 import time
 
 from brightvo_ros.topics import remappings
@@ -73,7 +75,24 @@ def reference(bag, frontend, mono=False, imu=True):
     result = runner.run_pass(bag, config, runner.make_frontend(frontend, bag, config,
                                                                mono=mono))
     metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
-    return metrics['ate_rmse_m'], result.ground_truth, config
+    return metrics['ate_rmse_m'], result.ground_truth, config, {s.t_ns for s in result.states}
+
+
+def reference_without(bag, frontend, mono, imu, dropped, tmp_dir):
+    """
+    The reference on the bag without the frames the node dropped as busy.
+
+    A dropped frame makes the next pair span two intervals, which moves the network's ATE a
+    lot (15-30 %): the node and `brightvo run` are compared on the same frames.
+    """
+    from brightvo_core.datasets.rosbag import BagReader, BagWriter
+
+    thinned = Path(tmp_dir) / f'{bag.stem}_without_{len(dropped)}.mcap'
+    with BagReader(bag) as reader, BagWriter(thinned, overwrite=True) as writer:
+        for topic, msgtype, log_t_ns, raw in reader.raw_messages():
+            if 'image' not in topic or log_t_ns not in dropped:
+                writer.write(topic, log_t_ns, reader.deserialize(raw, msgtype))
+    return reference.__wrapped__(thinned, frontend, mono, imu)[0]
 
 
 def image_stamps(bag, duration_s=0.0, topic=None):
@@ -139,7 +158,7 @@ def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
 def replay_and_check(domain, collector, label, frontend='geometric', mono=False, imu=True,
                      play_options=(), params=None, stop=signal.SIGINT):
     exclude = ([RIGHT] if mono else []) + ([] if imu else ['/imu'])
-    reference_ate, truth, config = reference(DAY, frontend, mono, imu)
+    reference_ate, truth, config, estimated = reference(DAY, frontend, mono, imu)
     collector.clear()
     raw = '--raw' in play_options
     node = NodeProcess(domain, {'frontend': frontend, 'image_transport': 'raw' if raw else
@@ -150,8 +169,13 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
         play(domain, DAY, '--wait-for', wait_topic, '/camera/camera_info',
              *(['--exclude', *exclude] if exclude else []), *play_options)
         settle(collector)
-        assert_good_odometry(collector.odometry, image_stamps(DAY), truth, config,
-                             reference_ate, label, collector.diagnostics)
+        stamps = image_stamps(DAY)
+        dropped = estimated - {stamp_ns(m.header.stamp) for m in collector.odometry}
+        if dropped and int(collector.diagnostics.get('frames dropped (busy)', 0)):
+            with tempfile.TemporaryDirectory() as tmp:
+                reference_ate = reference_without(DAY, frontend, mono, imu, dropped, tmp)
+        assert_good_odometry(collector.odometry, stamps, truth, config, reference_ate, label,
+                             collector.diagnostics)
     finally:
         assert_clean_stop(node, stop)
     return node
