@@ -80,7 +80,7 @@ def reference(bag, frontend, mono=False, imu=True):
 
 def reference_without(bag, frontend, mono, imu, dropped, tmp_dir):
     """
-    The reference on the bag without the frames the node dropped as busy.
+    Return the reference ATE on the bag without the frames the node dropped as busy.
 
     A dropped frame makes the next pair span two intervals, which moves the network's ATE a
     lot (15-30 %): the node and `brightvo run` are compared on the same frames.
