@@ -20,10 +20,11 @@ The records before the cut are still whole: this reads them front to back (the f
 magic, then ``opcode u8, length u64, content`` records; messages sit in chunks, compressed
 with zstd or lz4 or not at all) and stops at the first record that does not fit or parse.
 It offers the part of rosbags' Reader interface that BagReader uses, messages in log time
-order as rosbags gives them (the file is read whole: a cut recording is read in memory).
+order as rosbags gives them (the file is memory-mapped, the messages sorted as views into it).
 """
 
 from dataclasses import dataclass
+import mmap
 import struct
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -53,9 +54,9 @@ class TruncatedMcap:
         self.duration = 0
 
     def open(self):  # noqa: A003 - rosbags' Reader interface
-        data = self.path.read_bytes()
+        data = self._map()
         self.size = len(data)
-        if not data.startswith(MAGIC):
+        if bytes(data[:len(MAGIC)]) != MAGIC:
             raise ValueError('no MCAP magic at the start')
         stamps = [t for _, t, _ in self._scan(data)]
         if stamps:
@@ -71,10 +72,16 @@ class TruncatedMcap:
     def messages(self, connections=()):
         """Yield (Connection, log time, CDR bytes) of the connections, in log time order."""
         wanted = {c.channel_id for c in connections}
-        found = [m for m in self._scan(self.path.read_bytes(), count=False)
-                 if m[0].channel_id in wanted]
+        # views into the mapped file (no copy of a plain chunk); sorted, then copied one by one
+        found = [m for m in self._scan(self._map(), count=False) if m[0].channel_id in wanted]
         found.sort(key=lambda m: m[1])  # stable: file order among equal stamps
-        yield from found
+        for channel, log_t_ns, view in found:
+            yield channel, log_t_ns, bytes(view)
+
+    def _map(self):
+        """Return the file memory-mapped: a cut recording may be larger than memory."""
+        with open(self.path, 'rb') as stream:
+            return memoryview(mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ))
 
     def _scan(self, data, count=True):
         """Yield (Connection, log time, CDR bytes); sets ``stopped_at`` where it had to stop."""
@@ -123,7 +130,7 @@ class TruncatedMcap:
             channel = self._connections.get(channel_id)
             if channel is not None:
                 channel.msgcount += count
-                yield channel, log_t_ns, bytes(content[22:])
+                yield channel, log_t_ns, content[22:]
 
 
 def _record(data, offset):
@@ -150,15 +157,15 @@ def _chunk_records(content, partial=False):
     _, _, uncompressed_size, _ = struct.unpack_from('<QQQI', content)
     compression, offset = _string(content, 28)
     length, = struct.unpack_from('<Q', content, offset)
-    payload = bytes(content[offset + 8:offset + 8 + length])
+    payload = content[offset + 8:offset + 8 + length]  # a view: plain chunks are not copied
     if partial and compression:
         return  # a cut compressed stream does not decompress
     if compression == 'zstd':
         import zstandard
-        payload = zstandard.ZstdDecompressor().decompress(payload, uncompressed_size)
+        payload = zstandard.ZstdDecompressor().decompress(bytes(payload), uncompressed_size)
     elif compression == 'lz4':
         import lz4.frame
-        payload = lz4.frame.decompress(payload)
+        payload = lz4.frame.decompress(bytes(payload))
     elif compression:
         raise ValueError(f'unknown chunk compression {compression!r}')
     position = 0
