@@ -352,16 +352,23 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
         collector.wait_ready()
         # half speed: at 1x, on 2 cores under the whole suite, the stereo front end (40 ms a
         # frame at 20 Hz) had the node drop 3 frames as busy, by design (the newest wins)
-        play(domain, bag, '--wait-for', '/cam0/image_raw', '/cam0/camera_info', '--raw',
+        play(domain, bag, '--wait-for', '/cam0/image_raw', '/cam0/camera_info', '/cam1/image_raw',
+             '/cam1/camera_info', '/imu0', '--raw',
              '--qos', 'reliable', '--rate', '0.5')
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'stereo', diagnostics
         assert diagnostics['images missing (stamp gaps)'] == '0', diagnostics
+        # best effort beside two raw image streams, DDS lost 0.5-2 % of the IMU samples here
+        # (reliable, they came 100+ ms late and frames queued behind them)
+        imu_sent = len(image_stamps(bag, topic='/imu0'))
+        assert int(diagnostics['imu messages in']) >= 0.97 * imu_sent, diagnostics
         assert 'sync images without IMU (waited too long)' not in diagnostics, str(diagnostics)
         ate = assert_good_odometry(collector.odometry, image_stamps(bag, topic='/cam0/image_raw'),
                                    result.ground_truth, config, reference_ate, 'euroc stereo',
-                                   diagnostics, abs_tolerance_m=0.002)
+                                   # the run's ATE with 1.5 % of the IMU samples left out
+                                   # at random (6 seeds): 7.4-9.5 mm against 7.9 mm with all
+                                   diagnostics, abs_tolerance_m=0.004)
         assert ate < 0.02  # the MAV stands: under 2 cm
     finally:
         assert_clean_stop(node, signal.SIGINT)
