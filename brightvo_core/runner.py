@@ -193,7 +193,7 @@ def run_pass(path, config, frontend, progress=None):
             raise BrightVOError(f'{path}: no image topic {topics.image} (or /compressed); '
                                 f'it has {", ".join(sorted(available))}')
         right_topic = (_image_topic(topics.right_image, available)
-                       if getattr(frontend, 'name', '') == 'stereo' else None)
+                       if getattr(frontend, 'stereo', False) else None)
         wanted = [t for t in (image_topic, right_topic, topics.imu, topics.gnss,
                               topics.ground_truth) if t in available]
         pairs = StereoPairing(right_topic is not None)

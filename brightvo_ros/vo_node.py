@@ -159,7 +159,7 @@ class VoNode(Node):
         right = self.right_intake.intrinsics if self.stereo_wanted else None
         frontend = build_frontend(self.options.frontend, self.intake.intrinsics, right,
                                   network=self.network)
-        stereo = frontend.name == 'stereo'
+        stereo = getattr(frontend, 'stereo', False)
         self.pairing = StereoPairing(stereo)
         self.estimator = OnlineEstimator(config, frontend, self._on_state)
         while self._early_imu:

@@ -29,6 +29,7 @@ import logging
 
 from brightvo_core.camera import Camera
 from brightvo_core.geometry import invert_transform, make_transform, so3_exp, so3_log
+from brightvo_core.tracking import ImageEnhancer
 from brightvo_core.types import RelativePose
 import cv2
 import numpy as np
@@ -62,13 +63,14 @@ class GeometricFrontend:
 
     name = 'geometric'
     metric = False
+    stereo = False
 
     def __init__(self, intrinsics, config=None, camera=None):
         self.camera = camera or Camera(intrinsics)
         self.K = self.camera.K
         self.fx = self.camera.fx
         self.config = config or GeometricConfig()
-        self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8))
+        self._enhance = ImageEnhancer()
         self._cache = None  # (t_ns, enhanced image) of the last current frame
         self.counters = {'no features': 0, 'too few inliers': 0, 'no parallax': 0,
                          'degenerate': 0}
@@ -76,12 +78,7 @@ class GeometricFrontend:
     def _enhanced(self, frame):
         if self._cache is not None and self._cache[0] == frame.t_ns:
             return self._cache[1]
-        grey = frame.image
-        if grey.ndim == 3:
-            grey = cv2.cvtColor(grey, cv2.COLOR_RGB2GRAY)
-        if grey.dtype != np.uint8:
-            grey = (grey >> 8).astype(np.uint8)
-        return self._clahe.apply(cv2.GaussianBlur(grey, (3, 3), 0))
+        return self._enhance(frame.image)
 
     def estimate(self, previous, current):
         prev_img, cur_img = self._enhanced(previous), self._enhanced(current)
@@ -90,14 +87,23 @@ class GeometricFrontend:
         if tracks is None:
             return None
         p0, p1 = (self.camera.undistort(p) for p in tracks)
+        return self.camera.to_raw(self.motion_from_matches(previous, current, p0, p1,
+                                                           self.darkness(previous)))
+
+    def darkness(self, frame):
+        """Return how much darker than ``dark_level`` the frame is (>= 1; noise grows with it)."""
+        return max(1.0, self.config.dark_level / max(float(frame.image.mean()), 1.0))
+
+    def motion_from_matches(self, previous, current, p0, p1, darkness):
+        """Return the RelativePose (rectified camera) of matched rectified pixels, or None."""
+        if len(p0) < self.config.min_inliers:
+            self.counters['too few inliers'] += 1
+            return None
         flow = np.median(np.linalg.norm(p1 - p0, axis=1))
-        darkness = max(1.0, self.config.dark_level / max(float(previous.image.mean()), 1.0))
         if flow < self.config.min_parallax_px:
             self.counters['no parallax'] += 1
-            result = self._rotation_only(previous, current, p0, p1, flow, darkness)
-        else:
-            result = self._essential(previous, current, p0, p1, darkness)
-        return self.camera.to_raw(result)
+            return self._rotation_only(previous, current, p0, p1, flow, darkness)
+        return self._essential(previous, current, p0, p1, darkness)
 
     def _track(self, prev_img, cur_img):
         c = self.config

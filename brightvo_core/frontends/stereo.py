@@ -41,6 +41,7 @@ class StereoFrontend(GeometricFrontend):
 
     name = 'stereo'
     metric = True
+    stereo = True
 
     def __init__(self, left, right, T_left_right=None, config=None, translation_sigma_m=0.01,
                  translation_fraction=0.01):
@@ -64,7 +65,7 @@ class StereoFrontend(GeometricFrontend):
             self.counters['no right image'] += 1
             return None
         prev_left = self._enhanced(previous)
-        prev_right = self._enhance_array(previous.right)
+        prev_right = self._enhance(previous.right)
         cur_left = self._enhanced(current)
         self._cache = (current.t_ns, cur_left)
         tracks = self._track(prev_left, cur_left)
@@ -75,14 +76,17 @@ class StereoFrontend(GeometricFrontend):
         if keep.sum() < self.config.min_inliers:
             self.counters['too few inliers'] += 1
             return None
-        darkness = max(1.0, self.config.dark_level / max(float(previous.image.mean()), 1.0))
         p1 = self.camera.undistort(p1[keep])
-        return self.camera.to_raw(self._pnp(previous, current, points, p1, darkness))
+        return self.camera.to_raw(self.motion_from_points(previous, current, points, p1,
+                                                          self.darkness(previous)))
 
-    def _enhance_array(self, grey):
-        if grey.dtype != np.uint8:
-            grey = (grey >> 8).astype(np.uint8)
-        return self._clahe.apply(cv2.GaussianBlur(grey, (3, 3), 0))
+    def points_from_disparity(self, points, right_x):
+        """Return 3-D points (rectified left camera) of rectified left pixels and right x."""
+        z = self.fx * self.baseline_m / (points[:, 0] - right_x)
+        K = self.K
+        x = (points[:, 0] - K[0, 2]) / K[0, 0] * z
+        y = (points[:, 1] - K[1, 2]) / K[1, 1] * z
+        return np.stack([x, y, z], axis=1)
 
     def _triangulate(self, left, right, p0):
         """3-D points (previous rectified left camera frame) of the corners that match across."""
@@ -97,13 +101,13 @@ class StereoFrontend(GeometricFrontend):
         disparity = p0[:, 0] - p_right[:, 0]
         keep = ((ok[:, 0] == 1) & (np.abs(p_right[:, 1] - p0[:, 1]) < _MAX_ROW_ERROR_PX)
                 & (disparity > _MIN_DISPARITY_PX))
-        z = self.fx * self.baseline_m / np.where(keep, disparity, 1.0)
-        K = self.K
-        x = (p0[:, 0] - K[0, 2]) / K[0, 0] * z
-        y = (p0[:, 1] - K[1, 2]) / K[1, 1] * z
-        return np.stack([x, y, z], axis=1)[keep], keep
+        return self.points_from_disparity(p0[keep], p_right[keep, 0]), keep
 
-    def _pnp(self, previous, current, points, p1, darkness):
+    def motion_from_points(self, previous, current, points, p1, darkness):
+        """Return the RelativePose (rectified camera) by PnP of 3-D points seen at p1, or None."""
+        if len(points) < self.config.min_inliers:
+            self.counters['too few inliers'] += 1
+            return None
         ok, rvec, tvec, inliers = cv2.solvePnPRansac(
             points, p1, self.K, None, iterationsCount=200,
             reprojectionError=2.0 * self.config.ransac_threshold_px, confidence=0.999,

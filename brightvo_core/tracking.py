@@ -1,0 +1,248 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Feature tracks over many frames: the measurements a sliding-window VIO keeps landmarks from.
+
+Each corner gets an id when it is detected and keeps it while KLT follows it from frame to
+frame. A track ends when KLT loses it, when tracking it back does not return to where it
+started (forward-backward check), or when it disagrees with the frame's epipolar geometry
+(MAGSAC on the fundamental matrix of the undistorted points). When tracks thin out, new
+corners are detected in the grid cells that have fewest, away from the live ones, so the
+points stay spread over the image (a well-conditioned pose needs them spread). With a right
+camera every live track is matched into the right image per frame (KLT along the rectified
+row), which gives its depth at once. Points go out raw (tracking works on the sharp raw image)
+and undistorted into the rectified pinhole camera (brightvo_core.camera), which is what the
+back end's projection factors use.
+"""
+
+from dataclasses import dataclass, field
+
+from brightvo_core.camera import Camera
+import cv2
+import numpy as np
+
+_LK_WINDOW = (21, 21)
+_LK_LEVELS = 3
+_STEREO_WINDOW = (21, 11)  # rectified: a match lies on the same row
+_MIN_RANSAC_POINTS = 15
+_MIN_RANSAC_FLOW_PX = 1.0  # below this the epipolar geometry is undetermined: FB check only
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tuning of the feature tracker (defaults for half to full KITTI size)."""
+
+    max_features: int = 250
+    grid_rows: int = 4
+    grid_cols: int = 6
+    min_distance_px: int = 12
+    quality_level: float = 0.01
+    # detect again when fewer than this fraction of max_features are alive
+    redetect_fraction: float = 0.8
+    forward_backward_px: float = 1.0
+    ransac_threshold_px: float = 1.0
+    stereo_max_row_error_px: float = 1.0
+    stereo_min_disparity_px: float = 0.5
+
+
+class ImageEnhancer:
+    """
+    Grey uint8 with local contrast: CLAHE after a light blur.
+
+    Low light: CLAHE lifts the dark scene's texture so corners exist to track; the blur keeps it
+    from amplifying sensor noise into corners.
+    """
+
+    def __init__(self):
+        self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8))
+
+    def __call__(self, image):
+        grey = image
+        if grey.ndim == 3:
+            grey = cv2.cvtColor(grey, cv2.COLOR_RGB2GRAY)
+        if grey.dtype != np.uint8:
+            grey = (grey >> 8).astype(np.uint8)
+        return self._clahe.apply(cv2.GaussianBlur(grey, (3, 3), 0))
+
+
+@dataclass(frozen=True)
+class TrackedFrame:
+    """The live tracks of one frame; per-point arrays share one order."""
+
+    t_ns: int
+    ids: np.ndarray        # (N,) int64, unique per tracker
+    raw: np.ndarray        # (N, 2) raw left pixels
+    points: np.ndarray     # (N, 2) rectified left pixels (undistorted)
+    right_x: np.ndarray    # (N,) rectified right pixel x of a stereo match, NaN without one
+    ages: np.ndarray       # (N,) frames since the track began (0: detected in this frame)
+    darkness: float = 1.0  # >= 1, how much darker than well lit (noise grows with it)
+    counts: dict = field(default_factory=dict)
+
+    @property
+    def stereo(self):
+        return np.isfinite(self.right_x)
+
+    def __len__(self):
+        return len(self.ids)
+
+
+class FeatureTracker:
+    """Tracks corners over a stream of frames; ``track`` per frame, in time order."""
+
+    def __init__(self, camera, right_camera=None, config=None, dark_level=40.0):
+        """``camera``, ``right_camera``: brightvo_core.camera.Camera (right: rectified pair)."""
+        self.camera = camera if isinstance(camera, Camera) else Camera(camera)
+        self.right_camera = right_camera
+        self.config = config or TrackerConfig()
+        self.dark_level = dark_level
+        self._enhance = ImageEnhancer()
+        self._image = None     # enhanced previous left image
+        self._raw = np.zeros((0, 2), np.float32)
+        self._ids = np.zeros(0, np.int64)
+        self._ages = np.zeros(0, np.int64)
+        self._next_id = 0
+        self.counters = {'detected': 0, 'lost': 0, 'forward-backward': 0, 'epipolar': 0,
+                         'stereo matched': 0}
+
+    def reset(self):
+        """Forget the live tracks (the next frame starts new ones; ids keep increasing)."""
+        self._image = None
+        self._raw = np.zeros((0, 2), np.float32)
+        self._ids = np.zeros(0, np.int64)
+        self._ages = np.zeros(0, np.int64)
+
+    def track(self, frame):
+        """Follow the live tracks into ``frame`` (an ImageFrame), top up, match stereo."""
+        image = self._enhance(frame.image)
+        counts = {}
+        if self._image is not None and len(self._ids):
+            self._follow(self._image, image, counts)
+        self._top_up(image, counts)
+        self._image = image
+        points = self.camera.undistort(self._raw)
+        right_x = np.full(len(self._ids), np.nan)
+        if self.right_camera is not None and frame.right is not None and len(self._ids):
+            right_x = self._match_right(image, self._enhance(frame.right), points)
+        counts['stereo'] = int(np.isfinite(right_x).sum())
+        self.counters['stereo matched'] += counts['stereo']
+        darkness = max(1.0, self.dark_level / max(float(frame.image.mean()), 1.0))
+        return TrackedFrame(frame.t_ns, self._ids.copy(), self._raw.astype(np.float64),
+                            points, right_x, self._ages.copy(), darkness, counts)
+
+    def _follow(self, previous, image, counts):
+        p0 = self._raw.reshape(-1, 1, 2)
+        p1, ok1, _ = cv2.calcOpticalFlowPyrLK(previous, image, p0, None, winSize=_LK_WINDOW,
+                                              maxLevel=_LK_LEVELS)
+        back, ok2, _ = cv2.calcOpticalFlowPyrLK(image, previous, p1, None, winSize=_LK_WINDOW,
+                                                maxLevel=_LK_LEVELS)
+        p1 = p1.reshape(-1, 2)
+        h, w = image.shape[:2]
+        inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
+                  & (p1[:, 1] <= h - 1))
+        found = (ok1[:, 0] == 1) & (ok2[:, 0] == 1) & inside
+        consistent = np.linalg.norm(back.reshape(-1, 2) - self._raw, axis=1) \
+            < self.config.forward_backward_px
+        good = found & consistent
+        counts['lost'] = int((~found).sum())
+        counts['forward-backward'] = int((found & ~consistent).sum())
+        good &= self._epipolar_inliers(self._raw, p1, good, counts)
+        self.counters['lost'] += counts['lost']
+        self.counters['forward-backward'] += counts['forward-backward']
+        self._raw = p1[good].astype(np.float32)
+        self._ids = self._ids[good]
+        self._ages = self._ages[good] + 1
+        counts['tracked'] = int(good.sum())
+
+    def _epipolar_inliers(self, p0, p1, good, counts):
+        """Mask of the tracks that fit the frame's fundamental matrix (all when undetermined)."""
+        keep = np.ones(len(p0), bool)
+        index = np.flatnonzero(good)
+        counts['epipolar'] = 0
+        if len(index) < _MIN_RANSAC_POINTS:
+            return keep
+        u0 = self.camera.undistort(p0[index])
+        u1 = self.camera.undistort(p1[index])
+        if np.median(np.linalg.norm(u1 - u0, axis=1)) < _MIN_RANSAC_FLOW_PX:
+            return keep
+        F, mask = cv2.findFundamentalMat(u0, u1, cv2.USAC_MAGSAC,
+                                         self.config.ransac_threshold_px, 0.999)
+        if F is None or mask is None:
+            return keep
+        outliers = index[mask.ravel() == 0]
+        keep[outliers] = False
+        counts['epipolar'] = len(outliers)
+        self.counters['epipolar'] += len(outliers)
+        return keep
+
+    def _top_up(self, image, counts):
+        """Detect corners in the emptiest grid cells when the live tracks got few."""
+        c = self.config
+        need = c.max_features - len(self._ids)
+        counts['new'] = 0
+        if need < (1.0 - c.redetect_fraction) * c.max_features and len(self._ids):
+            return
+        mask = np.full(image.shape[:2], 255, np.uint8)
+        for x, y in np.rint(self._raw).astype(int).tolist():
+            cv2.circle(mask, (x, y), c.min_distance_px, 0, -1)
+        corners = cv2.goodFeaturesToTrack(image, 3 * need, c.quality_level, c.min_distance_px,
+                                          mask=mask, blockSize=7)
+        if corners is None:
+            return
+        chosen = self._spread(corners.reshape(-1, 2), image.shape[:2], need)
+        n = len(chosen)
+        self._raw = np.concatenate([self._raw, chosen.astype(np.float32)])
+        self._ids = np.concatenate([self._ids, np.arange(self._next_id, self._next_id + n)])
+        self._ages = np.concatenate([self._ages, np.zeros(n, np.int64)])
+        self._next_id += n
+        counts['new'] = n
+        self.counters['detected'] += n
+
+    def _spread(self, corners, shape, need):
+        """Up to ``need`` corners (strongest first), filling the cells with fewest tracks first."""
+        c = self.config
+        h, w = shape
+        cells = c.grid_rows * c.grid_cols
+
+        def cell(points):
+            row = np.clip((points[:, 1] * c.grid_rows / h).astype(int), 0, c.grid_rows - 1)
+            col = np.clip((points[:, 0] * c.grid_cols / w).astype(int), 0, c.grid_cols - 1)
+            return row * c.grid_cols + col
+
+        occupancy = np.bincount(cell(self._raw), minlength=cells) if len(self._raw) else \
+            np.zeros(cells, int)
+        quota = -(-c.max_features // cells)  # ceil
+        chosen = []
+        for i, k in enumerate(cell(corners)):  # goodFeaturesToTrack sorts by strength
+            if occupancy[k] < quota:
+                occupancy[k] += 1
+                chosen.append(i)
+                if len(chosen) == need:
+                    break
+        return corners[chosen]
+
+    def _match_right(self, left, right, points):
+        """Rectified right x per track (NaN where KLT finds no match on the same row)."""
+        c = self.config
+        pts = self._raw.reshape(-1, 1, 2)
+        guess = pts.copy()
+        guess[:, 0, 0] -= 5.0  # a nudge towards the right image's smaller x
+        p_right, ok, _ = cv2.calcOpticalFlowPyrLK(left, right, pts, guess,
+                                                  winSize=_STEREO_WINDOW, maxLevel=_LK_LEVELS,
+                                                  flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        rect = self.right_camera.undistort(p_right.reshape(-1, 2))
+        disparity = points[:, 0] - rect[:, 0]
+        good = ((ok[:, 0] == 1) & (np.abs(rect[:, 1] - points[:, 1]) < c.stereo_max_row_error_px)
+                & (disparity > c.stereo_min_disparity_px))
+        return np.where(good, rect[:, 0], np.nan)

@@ -1,0 +1,153 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The feature tracker on real frames: EuRoC (a hovering MAV, a lens) and KITTI 01 (highway)."""
+
+import itertools
+
+from brightvo_core.camera import stereo_cameras
+from brightvo_core.tracking import FeatureTracker, TrackerConfig
+from conftest import shared_path
+import numpy as np
+import pytest
+
+
+def euroc():
+    from brightvo_core.datasets.euroc import EurocSequence
+
+    return EurocSequence(shared_path('euroc_V1_01_micro', 'mav0'))
+
+
+def kitti():
+    from brightvo_core.datasets.kitti import KittiSequence
+
+    return KittiSequence(shared_path('kitti_odometry_head', 'dataset'), '01')
+
+
+def stereo_tracker(sequence, config=None):
+    left, right, _ = stereo_cameras(sequence.intrinsics, sequence.right_intrinsics)
+    return FeatureTracker(left, right, config)
+
+
+def run(tracker, sequence, n=None):
+    return [tracker.track(left.with_right(right.image))
+            for left, right in itertools.islice(sequence.frames(), n)]
+
+
+def test_tracks_keep_their_ids_over_the_whole_euroc_snippet():
+    sequence = euroc()
+    frames = run(stereo_tracker(sequence), sequence)
+    last = frames[-1]
+    assert len(np.unique(last.ids)) == len(last)
+    # the MAV hovers: nearly every corner of the first frame is still followed 94 frames on
+    survivors = np.isin(frames[0].ids, last.ids).mean()
+    assert survivors > 0.8, survivors
+    assert np.median(last.ages) == len(frames) - 1
+    # an id never comes back once its track ended, and ages count frames
+    for previous, current in itertools.pairwise(frames):
+        old = np.isin(current.ids, previous.ids)
+        assert np.all(current.ages[~old] == 0)
+        prev_age = dict(zip(previous.ids.tolist(), previous.ages.tolist(), strict=True))
+        assert all(prev_age[i] + 1 == a for i, a in zip(current.ids[old].tolist(),
+                                                        current.ages[old].tolist(),
+                                                        strict=True))
+
+
+def test_stereo_matches_lie_on_the_rectified_row_at_room_depths():
+    sequence = euroc()
+    left, right, baseline = stereo_cameras(sequence.intrinsics, sequence.right_intrinsics)
+    frame = run(FeatureTracker(left, right), sequence, 1)[0]
+    assert frame.stereo.mean() > 0.4, frame.counts
+    depth = left.fx * baseline / (frame.points[frame.stereo, 0] - frame.right_x[frame.stereo])
+    # V1_01 is a 8 x 8 m room seen from its middle
+    assert np.percentile(depth, 10) > 0.5 and np.percentile(depth, 90) < 12.0, depth
+
+
+def test_redetection_keeps_the_grid_filled_on_a_highway():
+    sequence = kitti()
+    config = TrackerConfig()
+    frames = run(stereo_tracker(sequence, config), sequence, 30)
+    h, w = sequence.intrinsics.height, sequence.intrinsics.width
+    for frame in frames[1:]:
+        assert len(frame) >= 0.7 * config.max_features, frame.counts
+        rows = (frame.raw[:, 1] * config.grid_rows / h).astype(int)
+        cols = (frame.raw[:, 0] * config.grid_cols / w).astype(int)
+        cells = len(set(zip(rows.tolist(), cols.tolist(), strict=True)))
+        assert cells >= 0.75 * config.grid_rows * config.grid_cols, cells
+    # forward motion at 10 Hz: tracks live for several frames, new ones replace the lost
+    assert np.mean([f.ages.mean() for f in frames[10:]]) > 2.0
+    assert sum(f.counts['new'] for f in frames[1:]) > 0
+
+
+def test_points_that_break_the_epipolar_geometry_are_dropped():
+    """A patch of the second frame shifted 8 px down moves like nothing in a rigid scene."""
+    from brightvo_core.types import ImageFrame
+
+    sequence = kitti()
+    (first, _), (second, _) = itertools.islice(sequence.frames(), 2)
+    camera = stereo_cameras(sequence.intrinsics, sequence.right_intrinsics)[0]
+    image = second.image.copy()
+    y0, y1, x0, x1 = 120, 300, 40, 400
+    image[y0 + 8:y1, x0:x1] = second.image[y0:y1 - 8, x0:x1]
+    shifted = ImageFrame(second.t_ns, image, second.encoding, second.frame_id)
+
+    def kept(frame):
+        tracker = FeatureTracker(camera)
+        start = tracker.track(first)
+        after = tracker.track(frame)
+        return start, np.isin(start.ids, after.ids), after.counts
+
+    start, plain, _ = kept(second)
+    _, broken, counts = kept(shifted)
+    inside = ((start.raw[:, 0] > x0 + 25) & (start.raw[:, 0] < x1 - 25)
+              & (start.raw[:, 1] > y0 + 25) & (start.raw[:, 1] < y1 - 25))
+    outside = ((start.raw[:, 0] > x1 + 25) | (start.raw[:, 1] > y1 + 25)
+               | (start.raw[:, 1] < y0 - 25))
+    assert inside.sum() >= 10 and outside.sum() >= 50
+    # KITTI 01 is a highway at 10 Hz: even the real pair keeps under half of its tracks
+    assert plain[inside].mean() > 0.3, plain[inside].mean()
+    assert broken[inside].mean() < 0.1, (broken[inside].mean(), counts)
+    assert broken[outside].mean() > plain[outside].mean() - 0.1, counts
+    assert counts['epipolar'] > 0
+
+
+def test_reset_starts_new_tracks_with_new_ids():
+    sequence = euroc()
+    tracker = stereo_tracker(sequence)
+    frames = list(itertools.islice(sequence.frames(), 2))
+    before = tracker.track(frames[0][0].with_right(frames[0][1].image))
+    tracker.reset()
+    after = tracker.track(frames[1][0].with_right(frames[1][1].image))
+    assert not np.isin(after.ids, before.ids).any()
+    assert np.all(after.ages == 0)
+
+
+@pytest.mark.parametrize('dtype', ['uint16', 'rgb'])
+def test_sixteen_bit_and_colour_images_are_tracked_like_grey(dtype):
+    from brightvo_core.types import ImageFrame
+
+    sequence = kitti()
+    pairs = list(itertools.islice(sequence.frames(), 2))
+    camera = stereo_cameras(sequence.intrinsics, sequence.right_intrinsics)[0]
+
+    def converted(frame):
+        if dtype == 'uint16':
+            return ImageFrame(frame.t_ns, frame.image.astype(np.uint16) << 8, 'mono16')
+        return ImageFrame(frame.t_ns, np.repeat(frame.image[..., None], 3, axis=2), 'rgb8')
+
+    plain, other = FeatureTracker(camera), FeatureTracker(camera)
+    a = [plain.track(left) for left, _ in pairs][-1]
+    b = [other.track(converted(left)) for left, _ in pairs][-1]
+    assert len(b) == len(a)
+    assert np.abs(a.raw - b.raw).max() < 0.5
