@@ -176,8 +176,11 @@ class FeatureTracker:
         u1 = self.camera.undistort(p1[index])
         if np.median(np.linalg.norm(u1 - u0, axis=1)) < _MIN_RANSAC_FLOW_PX:
             return keep
-        F, mask = cv2.findFundamentalMat(u0, u1, cv2.USAC_MAGSAC,
-                                         self.config.ransac_threshold_px, 0.999)
+        try:
+            F, mask = cv2.findFundamentalMat(u0, u1, cv2.USAC_MAGSAC,
+                                             self.config.ransac_threshold_px, 0.999)
+        except cv2.error:  # MAGSAC asserts on some degenerate sets (a dark frame of sim_night)
+            F = mask = None
         if F is None or mask is None:
             return keep
         outliers = index[mask.ravel() == 0]

@@ -15,6 +15,7 @@
 """The feature tracker on real frames: EuRoC (a hovering MAV, a lens) and KITTI 01 (highway)."""
 
 import itertools
+from pathlib import Path
 
 from brightvo_core.camera import stereo_cameras
 from brightvo_core.tracking import FeatureTracker, TrackerConfig
@@ -151,3 +152,21 @@ def test_sixteen_bit_and_colour_images_are_tracked_like_grey(dtype):
     b = [other.track(converted(left)) for left, _ in pairs][-1]
     assert len(b) == len(a)
     assert np.abs(a.raw - b.raw).max() < 0.5
+
+
+def test_a_degenerate_night_frame_does_not_stop_tracking():
+    """Frame 132 of the sample night drive made MAGSAC assert inside findFundamentalMat."""
+    from brightvo_core.camera import Camera
+    from brightvo_core.datasets.messages import camera_info_from_msg, compressed_image_from_msg
+    from brightvo_core.datasets.rosbag import BagReader
+
+    bag = Path(__file__).resolve().parents[2] / 'bags' / 'sim_night.mcap'
+    with BagReader(bag) as reader:
+        info = next(reader.raw_messages(['/camera/camera_info']))
+        tracker = FeatureTracker(Camera(camera_info_from_msg(reader.deserialize(info[3],
+                                                                                info[1]))))
+        frames = [tracker.track(compressed_image_from_msg(reader.deserialize(raw, msgtype)))
+                  for _, msgtype, _, raw in itertools.islice(
+                      reader.raw_messages(['/camera/image_raw/compressed']), 140)]
+    assert len(frames) == 140
+    assert min(len(f) for f in frames[120:]) > 50
