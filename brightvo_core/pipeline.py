@@ -81,6 +81,11 @@ class VioPipeline:
         self.frontend = frontend if self.mode != 'imu' else None
         self.imu = ImuBuffer(config.imu)
         self.smoother = SlidingWindowSmoother(config)
+        # a front end that keeps feature tracks: they become landmarks in the window
+        self._tracks = getattr(self.frontend, 'tracks', None)
+        if self._tracks is not None:
+            self.smoother.use_landmarks(
+                self.frontend.landmark_window(config.extrinsics.T_body_cam))
         self.timings = StageTimings()
         self.counters = collections.Counter()
         self._previous = None
@@ -220,7 +225,8 @@ class VioPipeline:
         start = time.perf_counter()
         try:
             recovered = self.smoother.add_keyframe(frame.t_ns, segment, relative, still,
-                                                   settled, gnss)
+                                                   settled, gnss,
+                                                   self._tracks() if self._tracks else None)
         except EstimatorError as err:
             self.reset(str(err).splitlines()[0])
             return None

@@ -149,8 +149,9 @@ def make_frontend(name, path, config, checkpoint=None, mono=False):
     if name not in FRONTENDS:
         raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
     topics = config.topics
-    left = camera_intrinsics(path, topics.camera_info, required=name == 'geometric')
-    right = (None if mono or name != 'geometric' else
+    geometric = name in ('geometric', 'tracks')
+    left = camera_intrinsics(path, topics.camera_info, required=geometric)
+    right = (None if mono or not geometric else
              camera_intrinsics(path, topics.right_camera_info, required=False))
     T_left_right = (camera_extrinsics(path, topics.tf_static, left.frame_id, right.frame_id)
                     if right is not None and right.baseline_m <= 0 else None)

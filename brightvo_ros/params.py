@@ -22,6 +22,7 @@ only the node has. An invalid value stops the node with a clear message.
 from dataclasses import dataclass
 
 from brightvo_core.config import BrightVOConfig, config_from_dict, flatten_config
+from brightvo_core.frontends import FRONTENDS
 from rcl_interfaces.msg import ParameterDescriptor
 
 
@@ -46,8 +47,9 @@ NODE_DESCRIPTIONS = {
     'image_transport': 'raw (sensor_msgs/Image on "image") or compressed '
                        '(sensor_msgs/CompressedImage on "image/compressed")',
     'publish_tf': 'broadcast odom_frame -> base_frame (false when robot_localization fuses us)',
-    'frontend': 'relative-pose front end: geometric (classical, stereo when a right camera '
-                'exists) or brightvo (the network; network.* parameters)',
+    'frontend': 'front end: geometric (classical pairwise, stereo when a right camera '
+                'exists), tracks (feature tracks as landmarks in the smoother, stereo when a '
+                'right camera exists) or brightvo (the network; network.* parameters)',
     'path_max_length': 'poses kept in the published nav_msgs/Path',
     'extrinsics_from_tf': 'look up base_frame -> camera / IMU frames in TF once at start; '
                           'false: use the extrinsics.* parameters',
@@ -100,8 +102,9 @@ def read_parameters(node):
     if options.image_transport not in ('raw', 'compressed'):
         raise ConfigError(f'image_transport: {options.image_transport!r} not in (raw, '
                           'compressed)')
-    if options.frontend not in ('geometric', 'brightvo'):
-        raise ConfigError(f'frontend: {options.frontend!r} is not one of (geometric, brightvo)')
+    if options.frontend not in FRONTENDS:
+        raise ConfigError(f'frontend: {options.frontend!r} is not one of '
+                          f'({", ".join(FRONTENDS)})')
     if options.path_max_length < 1 or options.tf_timeout_s < 0:
         raise ConfigError('path_max_length must be >= 1 and tf_timeout_s >= 0')
     if len(options.camera_intrinsics) != 6:

@@ -18,8 +18,10 @@ Sliding-window smoothing over keyframes with GTSAM's incremental fixed-lag smoot
 Keys X(k), V(k), B(k): body pose in the odom frame, world velocity, IMU bias at keyframe k.
 Between consecutive keyframes: a CombinedImuFactor when IMU covers the interval, the front
 end's relative pose (mapped from the camera into the body frame) when it has one, and
-zero-velocity / no-motion factors while the vehicle stands still. States older than the lag
-are marginalised, so cost and memory stay flat in sequence length.
+zero-velocity / no-motion factors while the vehicle stands still. With a front end that keeps
+feature tracks, their landmarks (3-D points with projection factors, backend.landmarks)
+replace the pairwise relative pose as the visual measurement. States older than the lag are
+marginalised, so cost and memory stay flat in sequence length.
 """
 
 from dataclasses import dataclass
@@ -72,6 +74,12 @@ class SlidingWindowSmoother:
         self._T_odom_body = None  # survives resets: odom continues where it was
         self.update_ms = []
         self.recoveries = 0
+        self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
+        self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
+
+    def use_landmarks(self, window):
+        """Take visual measurements as landmarks of feature tracks (a LandmarkWindow)."""
+        self.landmarks = window
 
     @property
     def initialised(self):
@@ -107,6 +115,9 @@ class SlidingWindowSmoother:
 
     def _seed(self, t_ns, index, pose, velocity, bias, pose_noise, velocity_noise, bias_noise):
         self._smoother = self._new_smoother()
+        self._stamps = {}
+        if self.landmarks is not None:
+            self.landmarks.clear()
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         graph.add(gtsam.PriorFactorPose3(X(index), pose, pose_noise))
         graph.add(gtsam.PriorFactorVector(V(index), velocity, velocity_noise))
@@ -155,14 +166,16 @@ class SlidingWindowSmoother:
         return T_body, cov
 
     def add_keyframe(self, t_ns, imu_segment=None, relative_pose=None, still=False,
-                     settled=False, gnss=None):
+                     settled=False, gnss=None, tracks=None):
         """
         Add keyframe k after the last one and optimise; read it back with ``estimate``.
 
         ``still``: the vehicle stands still (zero-velocity and no-motion factors); ``settled``:
         it has for a while, so those factors tighten. ``gnss``: (keyframe index, antenna
         position, 3x3 covariance) triples in the smoother's frame, for this keyframe or the
-        previous one. At least one of imu_segment and
+        previous one. ``tracks``: (previous, current) TrackedFrame of the two keyframes, for
+        the landmark window (then the relative pose gives only the starting guess, unless too
+        few landmarks hold the keyframe). At least one of imu_segment and
         relative_pose must be given. A failed update re-seeds
         the window at the predicted state with inflated uncertainty; then this returns True.
         """
@@ -182,21 +195,31 @@ class SlidingWindowSmoother:
                                                       noise.bias_walk(self.imu_config, dt_s)))
         if relative_pose is not None and not relative_pose.metric and pim is None:
             relative_pose = None  # a direction without IMU to scale it cannot place X(k)
+        between = None
         if relative_pose is not None:
             if relative_pose.metric:
                 T_body, cov_body = self.body_motion(relative_pose)
             else:
                 T_predicted = invert_transform(last.nav.pose().matrix()) @ pose.matrix()
                 T_body, cov_body = self.direction_only_motion(relative_pose, T_predicted)
-            graph.add(gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
+            between = gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
                                                noise.pose_from_covariance(
-                                                   cov_body, self.backend.vo_min_sigma)))
+                                                   cov_body, self.backend.vo_min_sigma))
             if pim is None:
                 pose = last.nav.pose().compose(gtsam.Pose3(T_body))
                 velocity = (pose.translation() - last.nav.position()) / max(dt_s, 1e-6)
                 graph.add(gtsam.PriorFactorVector(V(k), velocity, noise.unconstrained_velocity()))
         if pim is None and relative_pose is None:
             raise ValueError('a keyframe needs IMU or a relative pose')
+        seen = self._landmark_measurements(k, t_ns, tracks, pose)
+        # with few landmark observations (the first keyframes, a dark stretch) the pairwise
+        # pose is the visual measurement: the same pixels, only one of the two in the graph.
+        # Without IMU it stays in as well: a keyframe's projection factors leave before it is
+        # marginalised, and nothing else would chain it to the next (the window's pose would
+        # float: KITTI 01's smoother estimate was 6.0 m off against 2.2 m for odometry)
+        if between is not None and (seen is None or pim is None or len(seen[0])
+                                    < self.landmarks.config.min_observations):
+            graph.add(between)
         if still:
             graph.add(gtsam.PriorFactorVector(V(k), np.zeros(3),
                                               noise.zero_velocity(self.backend, settled)))
@@ -209,9 +232,20 @@ class SlidingWindowSmoother:
         values.insert(X(k), pose)
         values.insert(V(k), np.asarray(velocity, float))
         values.insert(B(k), last.bias)
+        factors, new_points, point_keys, remove = seen or ([], None, [], [])
+        first_landmark = graph.size()
+        for factor in factors:
+            graph.add(factor)
+        if new_points is not None:
+            values.insert(new_points)
         try:
-            self._update(graph, values, k, t_ns)
+            self._update(graph, values, k, t_ns, remove, point_keys)
+            if seen is not None:
+                self.landmarks.placed(
+                    list(self._smoother.getISAM2Result().getNewFactorsIndices())[first_landmark:])
             self._read(k, t_ns)
+            if seen is not None:
+                self.landmarks.refresh(self._smoother.calculateEstimate())
         except RuntimeError as err:
             try:
                 self._recover(k, t_ns, pose, velocity, err)
@@ -220,12 +254,39 @@ class SlidingWindowSmoother:
             return True
         return False
 
-    def _update(self, graph, values, index, t_ns):
+    def _landmark_measurements(self, k, t_ns, tracks, pose):
+        """
+        (factors, new point values, point keys, slots to remove) of keyframe k's tracks.
+
+        None without tracks. Keyframes the smoother marginalises in this update (stamps before
+        t - lag) lose their projection factors first (module docstring of backend.landmarks).
+        """
+        if tracks is None or self.landmarks is None:
+            return None
+        window = self.landmarks
+        span_s = min(self.backend.lag_s, window.config.window_s)
+        kept_from_ns = t_ns - span_s * 1e9 + 1e6
+        remove = window.leaving(min((i for i, t in self._stamps.items() if t >= kept_from_ns),
+                                    default=k))
+        previous, current = tracks
+        factors, values, keys = [], gtsam.Values(), []
+        if not window.observed(k - 1) and self._stamps.get(k - 1, 0) >= kept_from_ns:
+            f, v, seen = window.observe(k - 1, previous, self._last.nav.pose().matrix(), k)
+            factors, keys = f, seen
+            values.insert(v)
+        f, v, seen = window.observe(k, current, pose.matrix())
+        values.insert(v)
+        return factors + f, values, sorted(set(keys + seen)), remove
+
+    def _update(self, graph, values, index, t_ns, remove=(), point_keys=()):
         stamps = gtsam.FixedLagSmootherKeyTimestampMap()
-        for key in (X(index), V(index), B(index)):
+        for key in (X(index), V(index), B(index), *point_keys):
             stamps.insert((key, t_ns * 1e-9))
+        self._stamps[index] = t_ns
+        for old in [i for i, t in self._stamps.items() if t < t_ns - self.backend.lag_s * 1e9]:
+            del self._stamps[old]  # marginalised in this update
         start = time.perf_counter()
-        self._smoother.update(graph, values, stamps)
+        self._smoother.update(graph, values, stamps, list(remove))
         self.update_ms.append((time.perf_counter() - start) * 1e3)
 
     def _read(self, index, t_ns):
@@ -316,3 +377,6 @@ class SlidingWindowSmoother:
     def reset(self):
         self._smoother = None
         self._last = None
+        self._stamps = {}
+        if self.landmarks is not None:
+            self.landmarks.clear()

@@ -31,7 +31,7 @@ class RelativePoseEstimator(Protocol):
         """Return a RelativePose (covariance in [rot, trans] order) or None."""
 
 
-FRONTENDS = ('geometric', 'brightvo')
+FRONTENDS = ('geometric', 'brightvo', 'tracks')
 
 
 def build_frontend(name, left, right=None, T_left_right=None, network=None):
@@ -41,7 +41,8 @@ def build_frontend(name, left, right=None, T_left_right=None, network=None):
     ``geometric``: stereo when the right camera rectifies with the left one (a Tx in its P, or
     T_left_right, its pose in the left camera's frame), monocular otherwise (a warning says why
     a right camera was left out). ``brightvo``: ``network`` (a NetworkFrontend) on the left
-    camera's undistorted images (as they come without ``left``).
+    camera's undistorted images (as they come without ``left``). ``tracks``: the geometric
+    front end's cameras with feature tracks over many frames (landmarks in the smoother).
     """
     import logging
 
@@ -51,6 +52,10 @@ def build_frontend(name, left, right=None, T_left_right=None, network=None):
     log = logging.getLogger(__name__)
     if name == 'brightvo':
         return network if left is None else network.with_camera(Camera(left))
+    if name == 'tracks':
+        from brightvo_core.frontends.tracks import TrackFrontend
+
+        return TrackFrontend(build_frontend('geometric', left, right, T_left_right))
     if name != 'geometric':
         raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
     from brightvo_core.frontends.geometric import GeometricFrontend

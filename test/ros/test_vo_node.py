@@ -64,7 +64,7 @@ ATE_TOLERANCE = 0.05
 @functools.cache
 def reference(bag, frontend, mono=False, imu=True):
     """``brightvo run``'s fused_odom ATE on the bag, and the bag's image stamps and truth."""
-    mono = mono and frontend == 'geometric'  # the network is monocular anyway
+    mono = mono and frontend != 'brightvo'  # the network is monocular anyway
     from brightvo_core import runner
     from brightvo_core.config import load_config
 
@@ -228,6 +228,22 @@ def test_network_on_the_stereo_bag_ignores_the_right_camera(domain, collector):
 def test_network_mono_reliable_sim_time_raw(domain, collector):
     replay_and_check(domain, collector, 'brightvo mono', frontend='brightvo', mono=True,
                      play_options=('--clock', '--raw'), params={'use_sim_time': True})
+
+
+def test_feature_tracks_stereo_best_effort(domain, collector):
+    # half speed: the landmark smoother takes ~45 ms a frame (26 ms update, 12 ms of
+    # marginal covariances) beside the player and decoding on 2 cores; at 1x 11 of 200
+    # frames dropped as busy (issue 14's speed part is open)
+    replay_and_check(domain, collector, 'tracks stereo', frontend='tracks',
+                     play_options=('--qos', 'best_effort', '--rate', '0.5'))
+    assert collector.diagnostics.get('camera') == 'stereo'
+
+
+def test_feature_tracks_mono_sim_time(domain, collector):
+    replay_and_check(domain, collector, 'tracks mono', frontend='tracks', mono=True,
+                     play_options=('--qos', 'best_effort', '--clock'),
+                     params={'use_sim_time': True}, stop=signal.SIGTERM)
+    assert collector.diagnostics.get('camera') == 'monocular'
 
 
 def test_bag_replayed_twice_resets_and_goes_on_and_reset_service_restarts(domain, collector):

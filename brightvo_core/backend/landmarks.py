@@ -1,0 +1,273 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Landmarks in the window: feature tracks as 3-D points L(track id) observed from keyframes X(k).
+
+Each observation is a projection factor on (X(k), L(id)): a stereo factor (left u, right u, v)
+where the track has a stereo match in that frame, a monocular one otherwise, both with a
+Huber kernel so a bad match pulls with bounded force. A landmark starts at its first stereo
+depth, or, with one camera, once two of its observations see it under enough parallax
+(triangulated from the keyframe poses of then); a weak prior (metres) keeps a point that is
+left with one monocular observation from being undetermined without adding information
+worth the name.
+
+Why explicit points and not GTSAM's smart factors: the Python wrapper's only smart factor for
+a stereo rig linearises to a rank-deficient Hessian that the smoother's QR elimination cannot
+take, and with Cholesky the window's conditioning (IMU 1e11 against a gauge of 1) failed
+after a few dozen keyframes; projection factors are Jacobians and keep QR.
+
+Marginalisation: before the smoother drops keyframe k (older than the lag) its projection
+factors are removed in the same update, so the fixed-lag smoother never folds points into the
+prior it keeps (which would densely couple every point with every pose). The information of
+those observations is lost rather than kept, which errs on the side of consistency. A point
+with no observation left holds only its prior; it leaves with its timestamp (its newest
+observation), which is never older than the keyframe that saw it.
+"""
+
+from dataclasses import dataclass
+
+import gtsam
+from gtsam.symbol_shorthand import L, X
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LandmarkConfig:
+    """Noise, gating, initialisation and window of the landmarks."""
+
+    # per observation, at full light (scaled by the frame's darkness). On the simulated
+    # drives 0.25 px gave 0.21 m ATE by day, 0.5 px 0.47 m and 1 px 1.1 m (stereo + IMU,
+    # 20 s); the real EuRoC snippet gave 1 mm at 0.25 and at 1 px
+    pixel_sigma_px: float = 0.25
+    huber_k: float = 1.345        # in sigmas: the usual 95 %-efficiency Huber threshold
+    gate_px: float = 8.0          # a prediction this far off ends the track's use
+    max_distance_m: float = 120.0
+    min_disparity_px: float = 1.0
+    min_parallax_rad: float = 0.02   # monocular triangulation: rays this far apart (~1 deg)
+    prior_sigma_m: float = 10.0      # plus the point's distance: weak on purpose
+    # observations are kept this long (the states for the smoother's lag): on the day drive
+    # 1 s gave 0.21 m ATE at a third of 2 s's cost (0.29 m), 0.6 s 0.21 m
+    window_s: float = 1.0
+    # new points only while a keyframe sees fewer than this many: the smoother's cost grows
+    # faster than their number. Day / night / KITTI 01 ATE: 60 points 0.17 / 0.64 / 2.2 m,
+    # 100 0.21 / 0.50 / 2.05 m at twice the time
+    max_points: int = 60
+    # with fewer observations than this in a keyframe, the front end's pairwise pose is the
+    # visual measurement of that keyframe instead
+    min_observations: int = 12
+
+
+class LandmarkWindow:
+    """The window's landmarks; hands the smoother new factors, values and removals."""
+
+    def __init__(self, camera_K, T_body_cam, baseline_m=0.0, config=None):
+        """
+        Set up for one camera or a rectified stereo pair.
+
+        ``camera_K``: the rectified left camera's 3x3 matrix; ``T_body_cam``: its pose in the
+        body frame; ``baseline_m`` > 0: a rectified stereo pair (right camera at +x B).
+        """
+        self.config = config or LandmarkConfig()
+        K = np.asarray(camera_K, float)
+        self.K = K
+        self.calibration = gtsam.Cal3_S2(K[0, 0], K[1, 1], 0.0, K[0, 2], K[1, 2])
+        self.stereo_calibration = gtsam.Cal3_S2Stereo(K[0, 0], K[1, 1], 0.0, K[0, 2],
+                                                      K[1, 2], max(baseline_m, 1e-9))
+        self.baseline_m = baseline_m
+        self.body_cam = gtsam.Pose3(np.asarray(T_body_cam, float))
+        self._mono_noise = self._robust(gtsam.noiseModel.Isotropic.Sigma(2, 1.0))
+        self._stereo_noise = self._robust(gtsam.noiseModel.Isotropic.Sigma(3, 1.0))
+        self.counts = {'landmarks': 0, 'observations': 0, 'gated': 0}
+        self.clear()
+
+    def _robust(self, unit):
+        return gtsam.noiseModel.Robust.Create(
+            gtsam.noiseModel.mEstimator.Huber.Create(self.config.huber_k), unit)
+
+    def clear(self):
+        """Forget every landmark (a new smoother starts)."""
+        self._points = {}     # track id -> world position estimate (3,)
+        self._pending = {}    # track id -> [(k, u, v, camera pose in world)] before a point
+        self._factors = {}    # keyframe index -> smoother slots of its projection factors
+        self._placed = []     # (keyframe index) per factor handed out, until placed
+        self._observed = set()
+        self._stamped = {}    # track id -> keyframe whose stamp its point carries
+        self._ended = set()   # track ids gated out or marginalised: never used again
+
+    def __len__(self):
+        """Return the number of live points."""
+        return len(self._points)
+
+    def __contains__(self, track_id):
+        return track_id in self._points
+
+    def observed(self, index):
+        return index in self._observed
+
+    def observe(self, index, tracked, T_world_body, stamp_index=None):
+        """
+        Factors and new values for keyframe ``index``'s tracks (a TrackedFrame) at that pose.
+
+        Returns (factors, values, landmark keys seen); the smoother stamps those keys with
+        keyframe ``stamp_index``'s time (default ``index``).
+        """
+        self._observed.add(index)
+        stamp_index = index if stamp_index is None else stamp_index
+        T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
+        sigma = self.config.pixel_sigma_px * tracked.darkness
+        factors, values, seen = [], gtsam.Values(), []
+        new = []
+        for track_id, (u, v), right_u in zip(tracked.ids.tolist(), tracked.points,
+                                             tracked.right_x, strict=True):
+            if track_id in self._ended:
+                continue
+            stereo = self.baseline_m > 0 and np.isfinite(right_u) and (
+                u - right_u >= self.config.min_disparity_px)
+            right_u = right_u if stereo else None
+            if track_id not in self._points:
+                new.append((track_id, u, v, right_u))
+            elif self._consistent(track_id, u, v, T_world_cam, sigma):
+                factors.append(self._factor(index, track_id, u, v, right_u, sigma))
+                seen.append(L(track_id))
+        # the points seen now, not all in the window, count against the cap: on KITTI's highway
+        # tracks end within frames, and points of ended tracks would starve the new ones
+        for track_id, u, v, right_u in new[:max(0, self.config.max_points - len(seen))]:
+            if self._start(track_id, index, u, v, right_u, T_world_cam, values, factors, sigma):
+                seen.append(L(track_id))
+        for key in seen:
+            self._stamped[gtsam.Symbol(key).index()] = stamp_index
+        self.counts['landmarks'] = len(self._points)
+        self.counts['observations'] = len(factors)
+        return factors, values, seen
+
+    def _start(self, track_id, index, u, v, right_u, T_world_cam, values, factors, sigma):
+        """Create the track's point if its depth is known now; return whether it was."""
+        point = None
+        if right_u is not None:
+            point = self._from_disparity(u, v, right_u, T_world_cam)
+        if point is None:
+            pending = self._pending.setdefault(track_id, [])
+            pending.append((index, u, v, T_world_cam))
+            point = self._triangulate(pending)
+            if point is None:
+                return False
+            observations = [(k, pu, pv, None) for k, pu, pv, _ in pending]
+            del self._pending[track_id]
+        else:
+            observations = [(index, u, v, right_u)]
+            self._pending.pop(track_id, None)
+        self._points[track_id] = point
+        distance = float(np.linalg.norm(point - T_world_cam.translation()))
+        values.insert(L(track_id), point)
+        factors.append(gtsam.PriorFactorPoint3(
+            L(track_id), point, gtsam.noiseModel.Isotropic.Sigma(
+                3, self.config.prior_sigma_m + distance)))
+        self._placed.append(None)  # the prior stays until the point is marginalised
+        for k, pu, pv, pr in observations:
+            factors.append(self._factor(k, track_id, pu, pv, pr, sigma))
+        return True
+
+    def _factor(self, index, track_id, u, v, right_u, sigma):
+        self._placed.append(index)
+        if right_u is None:
+            return gtsam.GenericProjectionFactorCal3_S2(
+                np.array([u, v]), self._scaled(self._mono_noise, 2, sigma), X(index),
+                L(track_id), self.calibration, False, False, self.body_cam)
+        return gtsam.GenericStereoFactor3D(
+            gtsam.StereoPoint2(u, right_u, v), self._scaled(self._stereo_noise, 3, sigma),
+            X(index), L(track_id), self.stereo_calibration, False, False, self.body_cam)
+
+    def _scaled(self, unit, dim, sigma):
+        if sigma == 1.0:
+            return unit
+        return self._robust(gtsam.noiseModel.Isotropic.Sigma(dim, sigma))
+
+    def _from_disparity(self, u, v, right_u, T_world_cam):
+        K = self.K
+        z = K[0, 0] * self.baseline_m / (u - right_u)
+        if not 0 < z < self.config.max_distance_m:
+            return None
+        p_cam = np.array([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+        return T_world_cam.transformFrom(p_cam)
+
+    def _triangulate(self, pending):
+        """Triangulate the first and newest observation when their rays are far enough apart."""
+        (_, u0, v0, pose0), (_, u1, v1, pose1) = pending[0], pending[-1]
+        K_inv = np.linalg.inv(self.K)
+        ray0 = pose0.rotation().matrix() @ (K_inv @ np.array([u0, v0, 1.0]))
+        ray1 = pose1.rotation().matrix() @ (K_inv @ np.array([u1, v1, 1.0]))
+        cos = ray0 @ ray1 / (np.linalg.norm(ray0) * np.linalg.norm(ray1))
+        if np.arccos(np.clip(cos, -1.0, 1.0)) < self.config.min_parallax_rad:
+            return None
+        try:
+            point = gtsam.triangulatePoint3([pose0, pose1], self.calibration,
+                                            [np.array([u0, v0]), np.array([u1, v1])],
+                                            1e-9, True)
+        except RuntimeError:  # cheirality or a degenerate pair
+            return None
+        for pose in (pose0, pose1):
+            depth = pose.transformTo(point)[2]
+            if not 0 < depth < self.config.max_distance_m:
+                return None
+        return point
+
+    def _consistent(self, track_id, u, v, T_world_cam, sigma):
+        """Gate the observation against the point's projection; a far miss ends the track."""
+        p_cam = T_world_cam.transformTo(self._points[track_id])
+        if p_cam[2] > 0:
+            uv = self.K @ (p_cam / p_cam[2])
+            if np.hypot(uv[0] - u, uv[1] - v) <= self.config.gate_px * sigma:
+                return True
+        self._ended.add(track_id)
+        self.counts['gated'] += 1
+        return False
+
+    def placed(self, slots):
+        """Remember the smoother slots of the factors handed out last (in their order)."""
+        for index, slot in zip(self._placed, slots, strict=True):
+            if index is not None:
+                self._factors.setdefault(index, []).append(slot)
+        self._placed = []
+
+    def leaving(self, first_kept):
+        """
+        Slots to remove before the smoother drops the keyframes before ``first_kept``.
+
+        Their projection factors go; the points last stamped at one of them leave with them
+        (the smoother marginalises them in the same update) and their tracks are not used
+        again.
+        """
+        slots = []
+        for index in [k for k in self._factors if k < first_kept]:
+            slots += self._factors.pop(index)
+        self._observed = {k for k in self._observed if k >= first_kept}
+        for track_id, pending in list(self._pending.items()):
+            pending = [o for o in pending if o[0] >= first_kept]
+            if pending:
+                self._pending[track_id] = pending
+            else:
+                del self._pending[track_id]
+        for track_id in [t for t, k in self._stamped.items() if k < first_kept]:
+            del self._stamped[track_id]
+            self._points.pop(track_id, None)
+            self._ended.add(track_id)
+        return slots
+
+    def refresh(self, estimate):
+        """Take the points' positions from the smoother's solution (for gating and starts)."""
+        for track_id in self._points:
+            key = L(track_id)
+            if estimate.exists(key):
+                self._points[track_id] = estimate.atPoint3(key)

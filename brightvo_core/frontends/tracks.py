@@ -1,0 +1,86 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The feature-track front end: tracks over many frames for the back end's landmarks.
+
+It runs one brightvo_core.tracking.FeatureTracker over the stream and hands the smoother
+each frame's TrackedFrame (``tracks``), which become landmarks there (3-D points with
+projection factors, brightvo_core.backend.landmarks). The pair's motion is still estimated,
+from the same tracks, with the classical solvers (essential matrix with one camera, PnP on
+the stereo depths of the previous frame with two): the smoother starts each keyframe from it,
+the still detector reads it, and it stands in while too few landmarks exist.
+"""
+
+from brightvo_core.backend.landmarks import LandmarkWindow
+from brightvo_core.tracking import FeatureTracker
+import numpy as np
+
+
+class TrackFrontend:
+    """RelativePoseEstimator that also keeps feature tracks (``tracks``, ``landmark_window``)."""
+
+    name = 'tracks'
+
+    def __init__(self, pairwise, tracker_config=None):
+        """``pairwise``: the GeometricFrontend or StereoFrontend of the same cameras."""
+        self.pairwise = pairwise
+        self.metric = pairwise.metric
+        self.stereo = pairwise.stereo
+        self.tracker = FeatureTracker(pairwise.camera,
+                                      pairwise.right_camera if self.stereo else None,
+                                      tracker_config, pairwise.config.dark_level)
+        self.counters = pairwise.counters
+        self._pair = None  # (previous, current) TrackedFrame of the last estimate
+        self.window = None  # the LandmarkWindow handed to the smoother (for diagnostics)
+
+    @property
+    def camera(self):
+        return self.pairwise.camera
+
+    @property
+    def baseline_m(self):
+        return self.pairwise.baseline_m if self.stereo else 0.0
+
+    def landmark_window(self, T_body_cam, config=None):
+        """Return the LandmarkWindow of these cameras (``T_body_cam``: the raw left camera's)."""
+        T_raw_rect = np.eye(4)
+        T_raw_rect[:3, :3] = self.camera.R.T  # x_rect = R x_raw
+        self.window = LandmarkWindow(self.camera.K, np.asarray(T_body_cam) @ T_raw_rect,
+                                     self.baseline_m, config)
+        return self.window
+
+    def tracks(self):
+        """(previous, current) TrackedFrame of the last ``estimate``, or None."""
+        return self._pair
+
+    def estimate(self, previous, current):
+        last = self._pair[1] if self._pair else None
+        if last is None or last.t_ns != previous.t_ns:
+            self.tracker.reset()  # not the frame tracked last: start again from it
+            last = self.tracker.track(previous)
+        now = self.tracker.track(current)
+        self._pair = (last, now)
+        _, i0, i1 = np.intersect1d(last.ids, now.ids, assume_unique=True, return_indices=True)
+        p1 = now.points[i1]
+        if self.stereo:
+            depth = last.stereo[i0]
+            points = self.pairwise.points_from_disparity(last.points[i0][depth],
+                                                         last.right_x[i0][depth])
+            relative = self.pairwise.motion_from_points(previous, current, points, p1[depth],
+                                                        last.darkness)
+        else:
+            relative = self.pairwise.motion_from_matches(previous, current, last.points[i0],
+                                                         p1, last.darkness)
+        return self.camera.to_raw(relative)

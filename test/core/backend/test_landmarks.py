@@ -1,0 +1,135 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Landmarks of feature tracks in the smoother (the ``tracks`` front end).
+
+The claim is accuracy: on the same bags the landmarks must beat the pairwise front end they
+replace, by the margins measured when they were written (README's table). Then the
+bookkeeping that keeps the window consistent: gating, and what leaves with old keyframes.
+"""
+
+import functools
+from pathlib import Path
+
+from brightvo_core import runner
+from brightvo_core.backend.landmarks import LandmarkWindow
+from brightvo_core.config import load_config
+from brightvo_core.tracking import TrackedFrame
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+K = np.array([[400.0, 0.0, 320.0], [0.0, 400.0, 240.0], [0.0, 0.0, 1.0]])
+
+
+@functools.cache
+def odometry_ate(bag, frontend, mono=False):
+    path = ROOT / 'bags' / bag
+    config = runner.bag_extrinsics(path, load_config(ROOT / 'config' / 'sim.yaml'))
+    made = runner.make_frontend(frontend, path, config, mono=mono)
+    result = runner.run_pass(path, config, made)
+    metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
+    return metrics['ate_rmse_m'], len(result.states), result.counters, made
+
+
+@pytest.mark.parametrize('bag, mono, ratio', [
+    # measured: 0.171 vs 0.547 m (day, stereo), 0.638 vs 1.056 m (night, stereo),
+    # 2.99 vs 15.6 m (day, left camera only): with the IMU each time
+    ('sim_day.mcap', False, 0.5), ('sim_night.mcap', False, 0.75), ('sim_day.mcap', True, 0.25)])
+def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
+    tracks, n, counters, frontend = odometry_ate(bag, 'tracks', mono)
+    pairwise, n_pairwise, _, _ = odometry_ate(bag, 'geometric', mono)
+    assert n >= n_pairwise - 1 and counters.get('resets', 0) == 0, counters
+    assert tracks < ratio * pairwise, (tracks, pairwise)
+    assert frontend.stereo == (not mono)
+
+
+def test_the_window_stays_bounded():
+    """Points leave with the keyframes that saw them: their count does not grow with time."""
+    _, _, _, frontend = odometry_ate('sim_day.mcap', 'tracks')
+    # one second of keyframes at 10 Hz, up to 60 points seen in each: a few hundred at most
+    assert 0 < len(frontend.window) < 1500
+
+
+def frame(index, ids, points, right_x=None):
+    points = np.asarray(points, float)
+    right = np.full(len(ids), np.nan) if right_x is None else np.asarray(right_x, float)
+    return TrackedFrame(index * 100_000_000, np.asarray(ids, np.int64), points, points, right,
+                        np.zeros(len(ids), np.int64))
+
+
+def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
+    window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
+    # depth = f B / d = 400 * 0.5 / 20 = 10 m, straight ahead
+    factors, values, keys = window.observe(0, frame(0, [7], [[320.0, 240.0]], [300.0]),
+                                           np.eye(4))
+    assert len(keys) == 1 and len(factors) == 2  # the weak prior and the stereo factor
+    np.testing.assert_allclose(values.atPoint3(keys[0]), [0.0, 0.0, 10.0])
+    # the camera moved 1 m forward: the point is still straight ahead, a match 30 px off is
+    # not the same point
+    forward = np.eye(4)
+    forward[2, 3] = 1.0
+    factors, _, keys = window.observe(1, frame(1, [7], [[350.0, 240.0]]), forward)
+    assert factors == [] and window.counts['gated'] == 1
+    factors, _, _ = window.observe(2, frame(2, [7], [[320.0, 240.0]]), forward)
+    assert factors == []  # the track stays ended
+
+
+def test_one_camera_waits_for_parallax_then_uses_every_observation():
+    window = LandmarkWindow(K, np.eye(4))
+    point = np.array([2.0, 0.0, 10.0])
+
+    def seen_from(x):
+        uv = K @ (point - [x, 0.0, 0.0])
+        return [uv[:2] / uv[2]]
+
+    poses = []
+    for i, x in enumerate([0.0, 0.05, 0.5]):  # 0.3 deg, then 2.9 deg of parallax
+        T = np.eye(4)
+        T[0, 3] = x
+        poses.append(window.observe(i, frame(i, [3], seen_from(x)), T))
+    assert poses[0][0] == [] and poses[1][0] == []
+    factors, values, keys = poses[2]
+    assert len(factors) == 4  # prior + the three observations, the early ones included
+    np.testing.assert_allclose(values.atPoint3(keys[0]), point, atol=1e-6)
+
+
+def test_old_keyframes_take_their_factors_and_points_with_them():
+    window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
+    factors, _, _ = window.observe(0, frame(0, [1, 2], [[320.0, 240.0], [100.0, 200.0]],
+                                            [300.0, 80.0]), np.eye(4))
+    window.placed(list(range(len(factors))))  # slots 0..3: prior, factor, prior, factor
+    factors, _, _ = window.observe(1, frame(1, [1], [[320.0, 240.0]], [300.0]), np.eye(4))
+    window.placed([10])
+    assert sorted(window.leaving(1)) == [1, 3]  # keyframe 0's two stereo factors
+    assert 2 not in window and 1 in window  # 2 was last seen at keyframe 0
+    assert window.leaving(2) == [10]
+
+
+def test_without_imu_the_window_stays_chained(tmp_path):
+    """KITTI odometry has no IMU: the pairwise pose chains keyframes whose points have left."""
+    from brightvo_core.cli import main
+    from conftest import shared_path
+
+    root = shared_path('kitti_odometry_head', 'dataset')
+    bag = tmp_path / 'kitti.mcap'
+    assert main(['convert', 'kitti', '--odometry', str(root), '--sequence', '01', '--out',
+                 str(bag)]) == 0
+    config = runner.bag_extrinsics(bag, load_config(ROOT / 'config' / 'kitti.yaml'))
+    result = runner.run_pass(bag, config, runner.make_frontend('tracks', bag, config))
+    assert len(result.states) == 51  # one pose per image
+    smoother = runner.metrics_against(result.states, result.ground_truth, config)
+    # measured 1.88 m over 51.8 m (pairwise: 1.79 m); with the chain cut it floated to 6.0 m
+    assert smoother['ate_rmse_m'] < 3.0, smoother
