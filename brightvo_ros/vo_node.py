@@ -54,6 +54,7 @@ IMU_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                      reliability=ReliabilityPolicy.BEST_EFFORT)
 _STEREO_WAIT_NS = 1_000_000_000
 _EARLY_IMU = 4000  # 2 s at 2 kHz: more than the initialisation window looks back
+_EARLY_IMAGES = 64  # the stereo wait (1 s) of both cameras at 30 Hz
 
 
 class VoNode(Node):
@@ -80,7 +81,9 @@ class VoNode(Node):
         self._last_stamp_ns = None
         self._first_left_ns = None
         self._imu_frame = ''
-        # IMU before the estimator exists: its first state needs the second before the image
+        # images and IMU before the estimator exists: its first state needs the second of IMU
+        # before the first image
+        self._early_images = collections.deque(maxlen=_EARLY_IMAGES)
         self._early_imu = collections.deque(maxlen=_EARLY_IMU)
         self.intake = self._new_intake()
         self.intake.intrinsics = intrinsics_parameter(self.options)
@@ -213,8 +216,17 @@ class VoNode(Node):
         self.counters['right images in' if right else 'images in'] += 1
         if self.estimator is None:
             if right or self._waiting_for_right(frame):
-                return  # the left camera decides when (and how) the estimator starts
+                # the left camera decides when (and how) the estimator starts; until then the
+                # images wait, so the estimator starts on the first frame as `brightvo run` does
+                # (the first frame lost moved the tracks front end's ATE by 6 %)
+                self._early_images.append((frame, right))
+                return
             self._start_estimator(frame.frame_id)
+            while self._early_images:
+                self._hand_over(*self._early_images.popleft())
+        self._hand_over(frame, right)
+
+    def _hand_over(self, frame, right):
         if right and not self.pairing.stereo:
             return  # went monocular: a late right camera is not a frame of its own
         if not right:
@@ -293,6 +305,8 @@ class VoNode(Node):
         values['publish_tf'] = self.tf.status(self.options.publish_tf)
         if self.pairing is not None:
             values['camera'] = 'stereo' if self.pairing.stereo else 'monocular'
+            if self.pairing.stereo:
+                values['left images without their right one'] = str(self.pairing.unpaired)
         return values
 
     def _publish_diagnostics(self):

@@ -174,8 +174,9 @@ class SlidingWindowSmoother:
         it has for a while, so those factors tighten. ``gnss``: (keyframe index, antenna
         position, 3x3 covariance) triples in the smoother's frame, for this keyframe or the
         previous one. ``tracks``: (previous, current) TrackedFrame of the two keyframes, for
-        the landmark window (then the relative pose gives only the starting guess, unless too
-        few landmarks hold the keyframe). At least one of imu_segment and
+        the landmark window (then the relative pose is a factor only without IMU or while few
+        landmarks are seen; otherwise it is just the starting guess). At least one of
+        imu_segment and
         relative_pose must be given. A failed update re-seeds
         the window at the predicted state with inflated uncertainty; then this returns True.
         """

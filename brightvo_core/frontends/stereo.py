@@ -137,6 +137,7 @@ class StereoPairing:
         self.stereo = stereo
         self._left = {}
         self._right = {}
+        self.unpaired = 0  # left images that went on alone (their right one came late or not)
 
     def add(self, frame, is_right):
         if not self.stereo:
@@ -148,6 +149,7 @@ class StereoPairing:
                 ready.append(self._left.pop(t).with_right(self._right.pop(t).image))
             elif not is_right and t < frame.t_ns:
                 ready.append(self._left.pop(t))  # its partner never came
+                self.unpaired += 1
         for t in [t for t in self._right if t < frame.t_ns - 1_000_000_000]:
             del self._right[t]  # an orphan right image
         return ready

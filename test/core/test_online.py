@@ -21,6 +21,7 @@ from brightvo_core.config import BrightVOConfig
 from brightvo_core.online import OnlineEstimator
 from brightvo_core.types import ImuSample
 import numpy as np
+import pytest
 from simulated_drive import make_drive, NoisyTruthFrontend
 
 
@@ -143,7 +144,8 @@ def test_imu_rate_states_follow_the_truth_between_keyframes():
     np.testing.assert_allclose(speed, truth, atol=0.2)
 
 
-def test_a_bag_fed_live_gives_the_trajectory_of_brightvo_run():
+@pytest.mark.parametrize('name', ['geometric', 'tracks'])
+def test_a_bag_fed_live_gives_the_trajectory_of_brightvo_run(name):
     """One ingest path: the sample bag message by message through the OnlineEstimator."""
     from pathlib import Path
 
@@ -156,8 +158,8 @@ def test_a_bag_fed_live_gives_the_trajectory_of_brightvo_run():
     root = Path(__file__).resolve().parents[2]
     bag = root / 'bags' / 'sim_day.mcap'
     config = runner.bag_extrinsics(bag, load_config(root / 'config' / 'sim.yaml'))
-    frontend = runner.make_frontend('geometric', bag, config)
-    offline = runner.run_pass(bag, config, frontend).states
+    offline = runner.run_pass(bag, config, runner.make_frontend(name, bag, config)).states
+    frontend = runner.make_frontend(name, bag, config)
 
     clock = [0]
     states, on_state = collect()

@@ -137,7 +137,7 @@ def assert_clean_stop(node, sig):
 
 
 def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
-                         diagnostics=None, abs_tolerance_m=0.0):
+                         diagnostics=None, abs_tolerance_m=0.0, rel_tolerance=ATE_TOLERANCE):
     from brightvo_core.evaluation.report import evaluate
     from brightvo_core.runner import ground_truth_trajectory
 
@@ -150,13 +150,14 @@ def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
         assert np.all(np.linalg.eigvalsh(0.5 * (cov + cov.T)) > 0), f'{label}: {cov}'
     ate = evaluate(odometry_trajectory(odometry), ground_truth_trajectory(truth),
                    config.evaluation)['ate_rmse_m']
-    assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE, abs=abs_tolerance_m), (
+    assert ate == pytest.approx(reference_ate, rel=rel_tolerance, abs=abs_tolerance_m), (
         f'{label}: node ATE {ate:.3f} m, brightvo run {reference_ate:.3f} m; {diagnostics}')
     return ate
 
 
 def replay_and_check(domain, collector, label, frontend='geometric', mono=False, imu=True,
-                     play_options=(), params=None, stop=signal.SIGINT):
+                     play_options=(), params=None, stop=signal.SIGINT,
+                     rel_tolerance=ATE_TOLERANCE):
     exclude = ([RIGHT] if mono else []) + ([] if imu else ['/imu'])
     reference_ate, truth, config, estimated = reference(DAY, frontend, mono, imu)
     collector.clear()
@@ -170,12 +171,14 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
              *(['--exclude', *exclude] if exclude else []), *play_options)
         settle(collector)
         stamps = image_stamps(DAY)
+        # compare on the same frames: busy drops, and a first stereo frame the node starts
+        # without (its right camera_info not yet there), move the result by several percent
         dropped = estimated - {stamp_ns(m.header.stamp) for m in collector.odometry}
-        if dropped and int(collector.diagnostics.get('frames dropped (busy)', 0)):
+        if dropped:
             with tempfile.TemporaryDirectory() as tmp:
                 reference_ate = reference_without(DAY, frontend, mono, imu, dropped, tmp)
         assert_good_odometry(collector.odometry, stamps, truth, config, reference_ate, label,
-                             collector.diagnostics)
+                             collector.diagnostics, rel_tolerance=rel_tolerance)
     finally:
         assert_clean_stop(node, stop)
     return node

@@ -27,6 +27,7 @@ from brightvo_core import runner
 from brightvo_core.backend.landmarks import LandmarkWindow
 from brightvo_core.config import load_config
 from brightvo_core.tracking import TrackedFrame
+from conftest import shared_path
 import numpy as np
 import pytest
 
@@ -121,7 +122,6 @@ def test_old_keyframes_take_their_factors_and_points_with_them():
 def test_without_imu_the_window_stays_chained(tmp_path):
     """KITTI odometry has no IMU: the pairwise pose chains keyframes whose points have left."""
     from brightvo_core.cli import main
-    from conftest import shared_path
 
     root = shared_path('kitti_odometry_head', 'dataset')
     bag = tmp_path / 'kitti.mcap'
