@@ -12,6 +12,7 @@ sequences:
   - {name: rain, condition: rain, simulate: {duration: 60, seed: 1, scale: 0.5}}
 configurations:
   - {name: geometric+imu, frontend: geometric}
+  - {name: tracks+imu, frontend: tracks}
   - {name: geometric, frontend: geometric, imu: false}
   - {name: imu, frontend: none}
   - {name: brightvo+imu, frontend: brightvo}

@@ -125,6 +125,9 @@ class LandmarkWindow:
         """
         self._observed.add(index)
         stamp_index = index if stamp_index is None else stamp_index
+        if self._ended and len(tracked):
+            oldest = int(tracked.ids.min())  # ids only grow: an older one never comes back
+            self._ended = {i for i in self._ended if i >= oldest}
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
         sigma = self.config.pixel_sigma_px * tracked.darkness
         factors, values, seen = [], gtsam.Values(), []

@@ -45,10 +45,11 @@ import traceback
 
 from brightvo_core.errors import BrightVOError, ConfigError
 from brightvo_core.fileio import write_text_atomic
+from brightvo_core.frontends import FRONTENDS as PIPELINE_FRONTENDS
 import yaml
 
 SOURCES = ('bag', 'simulate', 'kitti', 'kic4r', 'euroc')
-FRONTENDS = ('geometric', 'brightvo', 'none')
+FRONTENDS = (*PIPELINE_FRONTENDS, 'none')  # 'none': IMU only
 # an absent topic: how a configuration with GNSS off keeps the bag's fixes out of the pipeline
 GNSS_OFF_TOPIC = '/brightvo/gnss_disabled'
 
