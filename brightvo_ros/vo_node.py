@@ -347,10 +347,17 @@ def _one_line(prefix, err):
 
 
 def _spin(node):
+    from rclpy._rclpy_pybind11 import RCLError
+
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # a signal shut rclpy down between the executor's check and its next wait set (seen
+        # once in CI as a traceback at SIGINT): the end of the process, not an error
+        if rclpy.ok():
+            raise
 
 
 def main(args=None):
