@@ -77,6 +77,9 @@ def test_kic4r_config_on_converted_kic4r_layout(tmp_path, capsys):
     assert main(['convert', 'kic4r', str(seq), '--out', str(bag), '--compress']) == 0
     metrics = run(bag, 'kic4r.yaml', tmp_path / 'run', capsys)
     assert metrics['frames'] >= 35 and metrics['fused']['ate_rmse_m'] < 1.0
+    # imu.txt and times.txt share one clock: every image finds its IMU (imu.txt was written
+    # in absolute time, 1 s ahead of times.txt, and the first second went without IMU)
+    assert not {k for k in metrics['counters'] if 'without IMU' in k}, metrics['counters']
 
 
 @pytest.fixture(scope='module')

@@ -173,9 +173,11 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
             stats = _write_frames(spec, motion, list(zip(imu, stamped, strict=True)), renderer,
                                   bag, seq, tmp, n_frames, frame_dt_ns, progress)
         (seq / 'calib.txt').write_text(_calib_rows(intrinsics))
+        # on times.txt's clock (zero at the first frame, as KITTI has it): in absolute time
+        # the IMU ran 1 s ahead of the camera in every converted bag
         (seq / 'imu.txt').write_text(
             '# t_s gyro_x gyro_y gyro_z (rad/s) accel_x accel_y accel_z (m/s^2), IMU frame\n'
-            + ''.join(f'{ns_to_seconds_str(s.t_ns)} '
+            + ''.join(f'{ns_to_seconds_str(s.t_ns - START_NS)} '
                       + ' '.join(f'{v:.9f}' for v in (*s.gyro_rad_s, *s.accel_m_s2)) + '\n'
                       for s in stamped))
         summary = {'spec': asdict(spec), 'frames': n_frames, 'imu_samples': len(imu),
