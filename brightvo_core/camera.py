@@ -124,6 +124,15 @@ class Camera:
                             J @ relative.covariance_rot_trans @ J.T, relative.metric)
 
 
+def points_from_disparity(K, baseline_m, points, right_x):
+    """(N, 3) points in the rectified left camera of (N, 2) left pixels and their right x."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    z = K[0, 0] * baseline_m / (points[:, 0] - np.asarray(right_x, float).reshape(-1))
+    x = (points[:, 0] - K[0, 2]) / K[0, 0] * z
+    y = (points[:, 1] - K[1, 2]) / K[1, 1] * z
+    return np.stack([x, y, z], axis=1)
+
+
 def stereo_cameras(left, right, T_left_right=None):
     """
     (left Camera, right Camera, baseline in m) of a stereo pair, or None when not rectifiable.

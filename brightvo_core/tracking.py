@@ -57,6 +57,11 @@ class TrackerConfig:
     stereo_min_disparity_px: float = 0.5
 
 
+def darkness(image, dark_level):
+    """Return how much darker than ``dark_level`` the image's mean is (>= 1; noise grows)."""
+    return max(1.0, dark_level / max(float(image.mean()), 1.0))
+
+
 class ImageEnhancer:
     """
     Grey uint8 with local contrast: CLAHE after a light blur.
@@ -137,9 +142,9 @@ class FeatureTracker:
             right_x = self._match_right(image, self._enhance(frame.right), points)
         counts['stereo'] = int(np.isfinite(right_x).sum())
         self.counters['stereo matched'] += counts['stereo']
-        darkness = max(1.0, self.dark_level / max(float(frame.image.mean()), 1.0))
         return TrackedFrame(frame.t_ns, self._ids.copy(), self._raw.astype(np.float64),
-                            points, right_x, self._ages.copy(), darkness, counts)
+                            points, right_x, self._ages.copy(),
+                            darkness(frame.image, self.dark_level), counts)
 
     def _follow(self, previous, image, counts):
         p0 = self._raw.reshape(-1, 1, 2)

@@ -38,6 +38,7 @@ observation), which is never older than the keyframe that saw it.
 
 from dataclasses import dataclass
 
+from brightvo_core.camera import points_from_disparity
 import gtsam
 from gtsam.symbol_shorthand import L, X
 import numpy as np
@@ -82,13 +83,13 @@ class LandmarkWindow:
         self.config = config or LandmarkConfig()
         K = np.asarray(camera_K, float)
         self.K = K
+        self._K_inv = np.linalg.inv(K)
         self.calibration = gtsam.Cal3_S2(K[0, 0], K[1, 1], 0.0, K[0, 2], K[1, 2])
         self.stereo_calibration = gtsam.Cal3_S2Stereo(K[0, 0], K[1, 1], 0.0, K[0, 2],
                                                       K[1, 2], max(baseline_m, 1e-9))
         self.baseline_m = baseline_m
         self.body_cam = gtsam.Pose3(np.asarray(T_body_cam, float))
-        self._mono_noise = self._robust(gtsam.noiseModel.Isotropic.Sigma(2, 1.0))
-        self._stereo_noise = self._robust(gtsam.noiseModel.Isotropic.Sigma(3, 1.0))
+        self._noise = None  # (sigma, mono, stereo) robust models of the frame being observed
         self.counts = {'landmarks': 0, 'observations': 0, 'gated': 0}
         self.clear()
 
@@ -130,6 +131,9 @@ class LandmarkWindow:
             self._ended = {i for i in self._ended if i >= oldest}
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
         sigma = self.config.pixel_sigma_px * tracked.darkness
+        if self._noise is None or self._noise[0] != sigma:  # one pair of models per frame
+            self._noise = (sigma, self._robust(gtsam.noiseModel.Isotropic.Sigma(2, sigma)),
+                           self._robust(gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
         factors, values, seen = [], gtsam.Values(), []
         new = []
         for track_id, (u, v), right_u in zip(tracked.ids.tolist(), tracked.points,
@@ -142,12 +146,12 @@ class LandmarkWindow:
             if track_id not in self._points:
                 new.append((track_id, u, v, right_u))
             elif self._consistent(track_id, u, v, T_world_cam, sigma):
-                factors.append(self._factor(index, track_id, u, v, right_u, sigma))
+                factors.append(self._factor(index, track_id, u, v, right_u))
                 seen.append(L(track_id))
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
         for track_id, u, v, right_u in new[:max(0, self.config.max_points - len(seen))]:
-            if self._start(track_id, index, u, v, right_u, T_world_cam, values, factors, sigma):
+            if self._start(track_id, index, u, v, right_u, T_world_cam, values, factors):
                 seen.append(L(track_id))
         for key in seen:
             self._stamped[gtsam.Symbol(key).index()] = stamp_index
@@ -155,7 +159,7 @@ class LandmarkWindow:
         self.counts['observations'] = len(factors)
         return factors, values, seen
 
-    def _start(self, track_id, index, u, v, right_u, T_world_cam, values, factors, sigma):
+    def _start(self, track_id, index, u, v, right_u, T_world_cam, values, factors):
         """Create the track's point if its depth is known now; return whether it was."""
         point = None
         if right_u is not None:
@@ -179,38 +183,30 @@ class LandmarkWindow:
                 3, self.config.prior_sigma_m + distance)))
         self._placed.append(None)  # the prior stays until the point is marginalised
         for k, pu, pv, pr in observations:
-            factors.append(self._factor(k, track_id, pu, pv, pr, sigma))
+            factors.append(self._factor(k, track_id, pu, pv, pr))
         return True
 
-    def _factor(self, index, track_id, u, v, right_u, sigma):
+    def _factor(self, index, track_id, u, v, right_u):
         self._placed.append(index)
         if right_u is None:
             return gtsam.GenericProjectionFactorCal3_S2(
-                np.array([u, v]), self._scaled(self._mono_noise, 2, sigma), X(index),
+                np.array([u, v]), self._noise[1], X(index),
                 L(track_id), self.calibration, False, False, self.body_cam)
         return gtsam.GenericStereoFactor3D(
-            gtsam.StereoPoint2(u, right_u, v), self._scaled(self._stereo_noise, 3, sigma),
+            gtsam.StereoPoint2(u, right_u, v), self._noise[2],
             X(index), L(track_id), self.stereo_calibration, False, False, self.body_cam)
 
-    def _scaled(self, unit, dim, sigma):
-        if sigma == 1.0:
-            return unit
-        return self._robust(gtsam.noiseModel.Isotropic.Sigma(dim, sigma))
-
     def _from_disparity(self, u, v, right_u, T_world_cam):
-        K = self.K
-        z = K[0, 0] * self.baseline_m / (u - right_u)
-        if not 0 < z < self.config.max_distance_m:
+        p_cam = points_from_disparity(self.K, self.baseline_m, [u, v], [right_u])[0]
+        if not 0 < p_cam[2] < self.config.max_distance_m:
             return None
-        p_cam = np.array([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
         return T_world_cam.transformFrom(p_cam)
 
     def _triangulate(self, pending):
         """Triangulate the first and newest observation when their rays are far enough apart."""
         (_, u0, v0, pose0), (_, u1, v1, pose1) = pending[0], pending[-1]
-        K_inv = np.linalg.inv(self.K)
-        ray0 = pose0.rotation().matrix() @ (K_inv @ np.array([u0, v0, 1.0]))
-        ray1 = pose1.rotation().matrix() @ (K_inv @ np.array([u1, v1, 1.0]))
+        ray0 = pose0.rotation().matrix() @ (self._K_inv @ np.array([u0, v0, 1.0]))
+        ray1 = pose1.rotation().matrix() @ (self._K_inv @ np.array([u1, v1, 1.0]))
         cos = ray0 @ ray1 / (np.linalg.norm(ray0) * np.linalg.norm(ray1))
         if np.arccos(np.clip(cos, -1.0, 1.0)) < self.config.min_parallax_rad:
             return None

@@ -29,7 +29,7 @@ import logging
 
 from brightvo_core.camera import Camera
 from brightvo_core.geometry import invert_transform, make_transform, so3_exp, so3_log
-from brightvo_core.tracking import ImageEnhancer
+from brightvo_core.tracking import darkness, ImageEnhancer
 from brightvo_core.types import RelativePose
 import cv2
 import numpy as np
@@ -92,7 +92,7 @@ class GeometricFrontend:
 
     def darkness(self, frame):
         """Return how much darker than ``dark_level`` the frame is (>= 1; noise grows with it)."""
-        return max(1.0, self.config.dark_level / max(float(frame.image.mean()), 1.0))
+        return darkness(frame.image, self.config.dark_level)
 
     def motion_from_matches(self, previous, current, p0, p1, darkness):
         """Return the RelativePose (rectified camera) of matched rectified pixels, or None."""

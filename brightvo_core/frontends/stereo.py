@@ -24,7 +24,7 @@ monocular front end it enhances contrast (CLAHE), checks inlier counts and infla
 covariance as the image gets dark or inliers few.
 """
 
-from brightvo_core.camera import stereo_cameras
+from brightvo_core.camera import points_from_disparity, stereo_cameras
 from brightvo_core.errors import DatasetError
 from brightvo_core.frontends.geometric import GeometricConfig, GeometricFrontend
 from brightvo_core.geometry import invert_transform, make_transform
@@ -82,11 +82,7 @@ class StereoFrontend(GeometricFrontend):
 
     def points_from_disparity(self, points, right_x):
         """Return 3-D points (rectified left camera) of rectified left pixels and right x."""
-        z = self.fx * self.baseline_m / (points[:, 0] - right_x)
-        K = self.K
-        x = (points[:, 0] - K[0, 2]) / K[0, 0] * z
-        y = (points[:, 1] - K[1, 2]) / K[1, 1] * z
-        return np.stack([x, y, z], axis=1)
+        return points_from_disparity(self.K, self.baseline_m, points, right_x)
 
     def _triangulate(self, left, right, p0):
         """3-D points (previous rectified left camera frame) of the corners that match across."""
