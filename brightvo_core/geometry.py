@@ -157,6 +157,17 @@ def so3_log(R):
     return q[:3] / xyz_norm * angle
 
 
+def yaw_of(R):
+    """Return the heading (rad) of a rotation matrix: its turn about the world z axis."""
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def yaw_rotation(yaw_rad):
+    """Return the rotation matrix of a turn by yaw_rad about z."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def rotation_angle_rad(R):
     """Angle of a rotation matrix in [0, pi], with the trace clipped against round-off."""
     cos_angle = np.clip((np.trace(np.asarray(R, dtype=float)) - 1.0) / 2.0, -1.0, 1.0)

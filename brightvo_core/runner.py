@@ -32,6 +32,7 @@ import time
 
 from brightvo_core.datasets.rosbag import BagReader, BagWriter
 from brightvo_core.errors import BrightVOError, EvaluationError
+from brightvo_core.evaluation.consistency import nees
 from brightvo_core.evaluation.report import evaluate
 from brightvo_core.evaluation.trajectory import (
     camera_trajectory,
@@ -276,7 +277,11 @@ def metrics_against(states, truth, config, odom=False):
     if est is None or ref is None or len(est) < 3:
         return None
     try:
-        return evaluate(est, ref, config.evaluation)
+        summary = evaluate(est, ref, config.evaluation)
+        # the published covariance against the errors it should describe
+        summary.update(nees(est, [s.pose_covariance_ros for s in states], ref, round(
+            config.evaluation.max_time_difference_s * 1e9)).summary())
+        return summary
     except EvaluationError as err:
         return {'error': str(err)}
 

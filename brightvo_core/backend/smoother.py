@@ -33,7 +33,10 @@ from brightvo_core.errors import EstimatorError
 from brightvo_core.geometry import (
     covariance_gtsam_to_ros,
     invert_transform,
+    make_transform,
     pose_covariance_body_to_world,
+    yaw_of,
+    yaw_rotation,
 )
 from brightvo_core.imu.preintegration import preintegrate, preintegration_params
 from brightvo_core.types import EstimatorStatus, StateEstimate
@@ -302,11 +305,15 @@ class SlidingWindowSmoother:
 
     def _advance_odom(self, index, pose):
         """
-        Move the odom pose by the newest relative motion, as the current solution sees it.
+        Move the odom pose by the newest motion, as the current solution sees it.
 
-        The increment X(k-1)^-1 X(k) of one solution is smooth even when the solution as a
-        whole shifts; without X(k-1) in the window (first state, re-seed) the previous
-        estimate stands in, and after a reset odom resumes from where it stood.
+        Only what the estimator cannot observe is chained: position and heading move by the
+        increment X(k-1) -> X(k) of one solution (smooth even when the solution as a whole
+        shifts), while roll and pitch are the solution's own, which gravity keeps right.
+        Chaining the whole increment let tilt errors add up into a random walk (and height
+        drift: on a 60 s drive 1.6 m against the solution's 0.3 m). Without X(k-1) in the
+        window (first state, re-seed) the previous estimate stands in, and after a reset odom
+        resumes from where it stood.
         """
         new = pose.matrix()
         last = self._last
@@ -319,7 +326,11 @@ class SlidingWindowSmoother:
             previous = self._smoother.calculateEstimatePose3(X(index - 1)).matrix()
         except (RuntimeError, IndexError):  # not in this window (re-seeded)
             previous = last.nav.pose().matrix()
-        self._T_odom_body = self._T_odom_body @ invert_transform(previous) @ new
+        odom = self._T_odom_body
+        # the heading that takes this solution's previous pose onto the odom pose
+        R_yaw = yaw_rotation(yaw_of(odom[:3, :3] @ previous[:3, :3].T))
+        self._T_odom_body = make_transform(R_yaw @ new[:3, :3],
+                                           odom[:3, 3] + R_yaw @ (new[:3, 3] - previous[:3, 3]))
 
     def _recover(self, index, t_ns, pose, velocity, err):
         """Re-seed at the predicted state, trusting it less than the last good one."""

@@ -56,6 +56,10 @@ def test_metrics_cover_fused_and_comparison_runs(run_dir):
                 'alignment'):
         assert key in fused
     assert fused['ate_rmse_m'] < 1.0  # 8 s of stereo + IMU on a day sequence
+    # the published covariance against the errors: NEES of the odometry, per pose
+    odom = metrics['fused_odom']
+    assert odom['nees_poses'] == odom['n_poses'] and odom['nees_position_mean'] > 0
+    assert 0 <= odom['nees_position_in_95pct'] <= 1 and odom['nees_yaw_mean'] > 0
     assert metrics['imu_only']['ate_rmse_m'] > fused['ate_rmse_m']
     assert 'ate_vo_only_over_fused' in metrics['ratios']
     timing = json.loads((run_dir / 'timing.json').read_text())

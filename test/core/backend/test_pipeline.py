@@ -230,6 +230,19 @@ def test_odom_pose_is_continuous_and_close_to_the_estimate(drive, fused):
         *trajectories(run_vo_only_cache(drive), drive))['kitti_t_rel_pct']
 
 
+def test_odom_tilt_is_the_estimates_own(drive, fused):
+    # only position and heading are chained; roll and pitch, which gravity makes observable,
+    # are the solution's, so tilt errors do not add up into the odom pose (and its height)
+    _, states = fused
+    for state in states.values():
+        up_odom = state.T_odom_body[:3, :3].T @ [0.0, 0.0, 1.0]
+        up_world = state.T_world_body[:3, :3].T @ [0.0, 0.0, 1.0]
+        assert np.allclose(up_odom, up_world, atol=1e-9)
+    truth = truth_in_odom(states, drive)
+    height_error = max(abs(s.T_odom_body[2, 3] - truth[t][2, 3]) for t, s in states.items())
+    assert height_error < 1.0
+
+
 def test_failed_updates_recover_instead_of_stopping(config, drive):
     # GTSAM's Cholesky path throws IndeterminantLinearSystem on this VO + IMU graph (QR does
     # not): every failure must be absorbed by a re-seed, and tracking goes on.
