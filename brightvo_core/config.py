@@ -237,6 +237,13 @@ class BackendConfig:
     # pulling away: the mean specific force leaves its value at rest by more than this
     still_accel_change_m_s2: float = 0.04
     vo_min_sigma: float = 1e-4
+    # keyframes, with a front end that keeps tracks (every frame is one with the others): a
+    # frame enters the window when the tracks moved this far since the last keyframe (median
+    # angle of view), when less than this share of the keyframe's tracks is left, or after
+    # this long; a frame between keyframes gets the IMU's prediction from the last one
+    keyframe_parallax_rad: float = 0.02
+    keyframe_min_tracked: float = 0.6
+    keyframe_max_interval_s: float = 0.5
     # IMU propagation bridges visual gaps this long (a turn the camera cannot follow) before
     # the pipeline gives up and resets
     max_imu_only_s: float = 2.0
@@ -258,6 +265,9 @@ class BackendConfig:
             raise ConfigError(f'backend.mode: {self.mode!r} not in {BACKEND_MODES}')
         _check_positive('backend', self, [f.name for f in dataclasses.fields(self)
                                           if f.name not in ('factorization', 'mode')])
+        if self.keyframe_min_tracked > 1:
+            raise ConfigError('backend.keyframe_min_tracked: a share of the tracks, must be '
+                              f'<= 1, got {self.keyframe_min_tracked}')
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,10 @@
 VioPipeline: the one object callers talk to (the node, ``brightvo run``, tests, benchmarks).
 
 Values flow one way: add_imu buffers samples; add_image runs the front end on the pair
-(previous, current), takes the IMU between the two stamps and gives both to the smoother,
-returning a StateEstimate. Resets (time going backwards, lost tracking, implausible states)
+(last keyframe, current), takes the IMU between the two stamps and gives both to the
+smoother, returning a StateEstimate. With a front end whose tracks say the views have not
+moved apart enough, the frame is not a keyframe: it is estimated from the last keyframe
+without changing the window. Resets (time going backwards, lost tracking, implausible states)
 are logged with their reason and counted; nothing here raises on bad sensor data.
 """
 
@@ -83,12 +85,14 @@ class VioPipeline:
         self.smoother = SlidingWindowSmoother(config)
         # a front end that keeps feature tracks: they become landmarks in the window
         self._tracks = getattr(self.frontend, 'tracks', None)
+        self._keyframe_cue = getattr(self.frontend, 'keyframe_cue', None)
         if self._tracks is not None:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam))
         self.timings = StageTimings()
         self.counters = collections.Counter()
         self._previous = None
+        self._keyframe = None  # the frame of the newest keyframe
         self._init_ns = None
         self._last_vo_ns = None
         self._still_since_ns = None
@@ -135,11 +139,50 @@ class VioPipeline:
         self.counters['frames'] += 1
         if previous is None:
             return []
-        relative = self._front_end(previous, frame)
         if not self.smoother.initialised:
-            return self._initialise(previous, frame, relative)
-        state = self._track(previous, frame, relative)
-        return [] if state is None else [state]
+            self._keyframe = None
+        anchor = self._keyframe or previous
+        relative = self._front_end(anchor, frame)
+        if self._keyframe is None:
+            states = self._initialise(previous, frame, relative)
+        elif not self._is_keyframe(anchor, frame, relative):
+            return self._between_keyframes(anchor, frame, relative)
+        else:
+            state = self._track(anchor, frame, relative)
+            states = [] if state is None else [state]
+        self._keyframe = frame if self.smoother.initialised else None
+        return states
+
+    def _is_keyframe(self, anchor, frame, relative):
+        """
+        Whether the frame goes into the window (see backend.keyframe_* in the config).
+
+        Only a front end that keeps tracks gives a cue; with the others every frame is a
+        keyframe, as their measurements are frame pairs.
+        """
+        cue = self._keyframe_cue() if self._keyframe_cue else None
+        b = self.config.backend
+        if cue is None or relative is None or (
+                frame.t_ns - anchor.t_ns >= b.keyframe_max_interval_s * 1e9):
+            return True
+        if not relative.metric and self._imu_segment(anchor.t_ns, frame.t_ns, False) is None:
+            return True  # nothing to place the frame with but the window
+        parallax_rad, tracked = cue
+        return parallax_rad >= b.keyframe_parallax_rad or tracked < b.keyframe_min_tracked
+
+    def _between_keyframes(self, anchor, frame, relative):
+        """
+        Estimate a frame between keyframes without touching the window.
+
+        From the last keyframe by the IMU's prediction; without IMU, by the front end's
+        motion from the keyframe.
+        """
+        self.counters['frames between keyframes'] += 1
+        segment = self._imu_segment(anchor.t_ns, frame.t_ns, False)
+        status = self._status(frame, segment, relative, False)
+        if segment is not None:
+            return [self.smoother.predict(segment, status)]
+        return [self.smoother.follow(frame.t_ns, relative, status)]
 
     def _front_end(self, previous, frame):
         if self.frontend is None:
@@ -153,12 +196,13 @@ class VioPipeline:
             self._last_vo_ns = frame.t_ns
         return relative
 
-    def _imu_segment(self, t0_ns, t1_ns):
+    def _imu_segment(self, t0_ns, t1_ns, count=True):
         if not self.uses_imu:
             return None
         segment = self.imu.between(t0_ns, t1_ns)
         if segment is None or segment.max_gap_ns > self.config.imu.max_gap_s * 1e9:
-            self.counters['keyframes without IMU'] += 1
+            if count:
+                self.counters['keyframes without IMU'] += 1
             return None
         return segment
 

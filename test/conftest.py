@@ -38,3 +38,14 @@ def evo_data():
 @pytest.fixture
 def kitti_head():
     return shared_path('kitti_odometry_head', 'dataset')
+
+
+@pytest.fixture(scope='session')
+def euroc_bag(tmp_path_factory):
+    """Return the real EuRoC snippet converted to a bag (as `brightvo convert euroc`)."""
+    from brightvo_core.cli import main
+
+    mav0 = shared_path('euroc_V1_01_micro', 'mav0')
+    bag = tmp_path_factory.mktemp('euroc') / 'euroc.mcap'
+    assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
+    return bag

@@ -362,13 +362,27 @@ class SlidingWindowSmoother:
         last = self._last
         pim = preintegrate(imu_segment, self.pim_params, last.bias)
         nav = pim.predict(last.nav, last.bias)
-        T = nav.pose().matrix()
-        pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(
-            T[:3, :3], last.pose_covariance + pim.preintMeasCov()[:6, :6]))
+        # body tangent at the prediction; the first-order growth of the pose's covariance
+        cov = last.pose_covariance + pim.preintMeasCov()[:6, :6]
+        return self._after_keyframe(imu_segment.t1_ns, nav.pose().matrix(), nav.velocity(),
+                                    cov, status)
+
+    def follow(self, t_ns, relative_pose, status):
+        """Place a frame after the newest keyframe by the front end's (metric) motion."""
+        last = self._last
+        T_rel, cov_rel = self.body_motion(relative_pose)
+        Ad = gtsam.Pose3(invert_transform(T_rel)).AdjointMap()  # into the new body tangent
+        cov = Ad @ last.pose_covariance @ Ad.T + cov_rel
+        return self._after_keyframe(t_ns, last.nav.pose().matrix() @ T_rel,
+                                    last.nav.velocity(), cov, status)
+
+    def _after_keyframe(self, t_ns, T, velocity, cov_body, status):
+        """Return the StateEstimate of a pose reached from the newest keyframe (odom with it)."""
+        last = self._last
+        pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(T[:3, :3], cov_body))
         T_odom = self._T_odom_body @ invert_transform(last.nav.pose().matrix()) @ T
-        return StateEstimate(imu_segment.t1_ns, T, nav.velocity(), pose_cov,
-                             last.bias.gyroscope(), last.bias.accelerometer(), status,
-                             T_odom_body=T_odom)
+        return StateEstimate(t_ns, T, velocity, pose_cov, last.bias.gyroscope(),
+                             last.bias.accelerometer(), status, T_odom_body=T_odom)
 
     def health_problem(self, state):
         """Return a reason to reset when the estimate is implausible, else None."""

@@ -17,15 +17,21 @@ The feature-track front end: tracks over many frames for the back end's landmark
 
 It runs one brightvo_core.tracking.FeatureTracker over the stream and hands the smoother
 each frame's TrackedFrame (``tracks``), which become landmarks there (3-D points with
-projection factors, brightvo_core.backend.landmarks). The pair's motion is still estimated,
-from the same tracks, with the classical solvers (essential matrix with one camera, PnP on
-the stereo depths of the previous frame with two): the smoother starts each keyframe from it,
-the still detector reads it, and it stands in while too few landmarks exist.
+projection factors, brightvo_core.backend.landmarks). The pair is (last keyframe, current):
+every frame is tracked, and ``keyframe_cue`` tells the pipeline how far the views have moved
+apart since the keyframe. The pair's motion is still estimated, from the same tracks, with the
+classical solvers (essential matrix with one camera, PnP on the stereo depths of the earlier
+frame with two): the smoother starts each keyframe from it, the still detector reads it, and
+it stands in while too few landmarks exist.
 """
+
+import collections
 
 from brightvo_core.backend.landmarks import LandmarkWindow
 from brightvo_core.tracking import FeatureTracker
 import numpy as np
+
+_RECENT_FRAMES = 64  # more than the longest keyframe interval holds at 30 Hz
 
 
 class TrackFrontend:
@@ -43,6 +49,9 @@ class TrackFrontend:
                                       tracker_config, pairwise.config.dark_level)
         self.counters = pairwise.counters
         self._pair = None  # (previous, current) TrackedFrame of the last estimate
+        self._cue = None
+        # the frames tracked lately, newest last: the last keyframe is among them
+        self._recent = collections.deque(maxlen=_RECENT_FRAMES)
         self.window = None  # the LandmarkWindow handed to the smoother (for diagnostics)
 
     @property
@@ -65,22 +74,41 @@ class TrackFrontend:
         """(previous, current) TrackedFrame of the last ``estimate``, or None."""
         return self._pair
 
+    def keyframe_cue(self):
+        """
+        (parallax in rad, share of the previous frame's tracks still seen) of the last pair.
+
+        The parallax is the tracks' median image motion over the focal length: how far apart
+        the two views see the scene, which is what landmarks need to be measured.
+        """
+        return self._cue
+
     def estimate(self, previous, current):
-        last = self._pair[1] if self._pair else None
-        if last is None or last.t_ns != previous.t_ns:
-            self.tracker.reset()  # not the frame tracked last: start again from it
+        """
+        Track ``current`` and return its motion from ``previous``.
+
+        ``previous`` may be any recently tracked frame (the last keyframe), not only the one
+        before: tracks keep their ids, so the pair is matched by id.
+        """
+        last = next((f for f in reversed(self._recent) if f.t_ns == previous.t_ns), None)
+        if last is None:
+            self.tracker.reset()  # not a frame tracked lately: start again from it
+            self._recent.clear()
             last = self.tracker.track(previous)
+            self._recent.append(last)
         now = self.tracker.track(current)
+        self._recent.append(now)
         self._pair = (last, now)
         _, i0, i1 = np.intersect1d(last.ids, now.ids, assume_unique=True, return_indices=True)
-        p1 = now.points[i1]
+        p0, p1 = last.points[i0], now.points[i1]
+        flow = np.median(np.linalg.norm(p1 - p0, axis=1)) if len(i0) else 0.0
+        self._cue = (float(flow) / self.camera.K[0, 0], len(i0) / max(len(last), 1))
         if self.stereo:
             depth = last.stereo[i0]
-            points = self.pairwise.points_from_disparity(last.points[i0][depth],
-                                                         last.right_x[i0][depth])
+            points = self.pairwise.points_from_disparity(p0[depth], last.right_x[i0][depth])
             relative = self.pairwise.motion_from_points(previous, current, points, p1[depth],
                                                         last.darkness)
         else:
-            relative = self.pairwise.motion_from_matches(previous, current, last.points[i0],
-                                                         p1, last.darkness)
+            relative = self.pairwise.motion_from_matches(previous, current, p0, p1,
+                                                         last.darkness)
         return self.camera.to_raw(relative)

@@ -82,14 +82,6 @@ def test_kic4r_config_on_converted_kic4r_layout(tmp_path, capsys):
     assert not {k for k in metrics['counters'] if 'without IMU' in k}, metrics['counters']
 
 
-@pytest.fixture(scope='module')
-def euroc_bag(tmp_path_factory):
-    mav0 = shared_path('euroc_V1_01_micro', 'mav0')
-    bag = tmp_path_factory.mktemp('euroc') / 'euroc.mcap'
-    assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
-    return bag
-
-
 @pytest.mark.parametrize('camera', ['stereo', 'mono'])
 def test_euroc_config_on_converted_euroc(euroc_bag, tmp_path, capsys, camera):
     # the real snippet: a MAV standing, a biased gyro, k1 = -0.28, a pair not rectified

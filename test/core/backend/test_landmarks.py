@@ -20,6 +20,7 @@ replace, by the margins measured when they were written (README's table). Then t
 bookkeeping that keeps the window consistent: gating, and what leaves with old keyframes.
 """
 
+import dataclasses
 import functools
 from pathlib import Path
 
@@ -46,9 +47,9 @@ def odometry_ate(bag, frontend, mono=False):
 
 
 @pytest.mark.parametrize('bag, mono, ratio', [
-    # measured: 0.171 vs 0.547 m (day, stereo), 0.638 vs 1.056 m (night, stereo),
-    # 2.99 vs 15.6 m (day, left camera only): with the IMU each time
-    ('sim_day.mcap', False, 0.5), ('sim_night.mcap', False, 0.75), ('sim_day.mcap', True, 0.25)])
+    # measured: 0.161 vs 0.547 m (day, stereo), 0.534 vs 1.056 m (night, stereo),
+    # 0.223 vs 15.6 m (day, left camera only): with the IMU each time
+    ('sim_day.mcap', False, 0.4), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.05)])
 def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
     tracks, n, counters, frontend = odometry_ate(bag, 'tracks', mono)
     pairwise, n_pairwise, _, _ = odometry_ate(bag, 'geometric', mono)
@@ -60,7 +61,8 @@ def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
 def test_the_window_stays_bounded():
     """Points leave with the keyframes that saw them: their count does not grow with time."""
     _, _, _, frontend = odometry_ate('sim_day.mcap', 'tracks')
-    # one second of keyframes at 10 Hz, up to 60 points seen in each: a few hundred at most
+    # one second of keyframes (10 at most at 10 Hz), up to 60 points seen in each: a few
+    # hundred at most
     assert 0 < len(frontend.window) < 1500
 
 
@@ -133,3 +135,29 @@ def test_without_imu_the_window_stays_chained(tmp_path):
     smoother = runner.metrics_against(result.states, result.ground_truth, config)
     # measured 1.88 m over 51.8 m (pairwise: 1.79 m); with the chain cut it floated to 6.0 m
     assert smoother['ate_rmse_m'] < 3.0, smoother
+
+
+@pytest.mark.parametrize('mode', ['fused', 'vo'])
+def test_a_hovering_camera_makes_keyframes_only_at_the_longest_interval(euroc_bag, mode):
+    # the real EuRoC snippet: the MAV barely moves (1.7 cm in 4.7 s), so its tracks show no
+    # parallax; a keyframe every keyframe_max_interval_s (0.5 s) and the frames between come
+    # from the last keyframe: by the IMU's prediction, or, without it, by the pairwise motion
+    config = load_config(ROOT / 'config' / 'euroc.yaml')
+    config = runner.bag_extrinsics(euroc_bag, dataclasses.replace(
+        config, backend=dataclasses.replace(config.backend, mode=mode)))
+    frontend = runner.make_frontend('tracks', euroc_bag, config)
+    result = runner.run_pass(euroc_bag, config, frontend)
+    stamps = [s.t_ns for s in result.states]
+    assert len(stamps) >= 93 and np.all(np.diff(stamps) > 0), len(stamps)
+    keyframes = len(stamps) - result.counters['frames between keyframes']
+    assert 8 <= keyframes <= 14, result.counters
+    odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
+    assert odom['ate_rmse_m'] < 0.005, odom  # measured 1.8 mm with IMU
+
+
+def test_keyframes_follow_the_parallax():
+    # the day drive at 10 Hz: frames with little motion (the start, slow stretches) are
+    # between keyframes, but never all of them, and at least one in 5 is a keyframe
+    _, n, counters, _ = odometry_ate('sim_day.mcap', 'tracks')
+    between = counters['frames between keyframes']
+    assert 0.2 * n < between < 0.8 * n, counters
