@@ -61,7 +61,7 @@ def plot(result, config, path, title):
 
     est = runner.trajectory_of(result.states, odom=True)
     ref = runner.ground_truth_trajectory(result.ground_truth)
-    covs = np.stack([s.pose_covariance_ros for s in result.states])
+    covs = np.stack([s.odom_covariance_ros for s in result.states])
     figures = nees(est, covs, ref, round(config.evaluation.max_time_difference_s * 1e9))
     index = np.searchsorted(est.stamps_ns, figures.stamps_ns)
     t = (figures.stamps_ns - figures.stamps_ns[0]) * 1e-9

@@ -98,7 +98,10 @@ def soak(bag, frontend, rate, period_s, loops):
 
     h = _harness()
     domain = h.new_domain()
-    collector = h.Collector(domain)
+    # without /path: a soak's path messages hold up to path_max_length poses each, and
+    # decoding and keeping every one of them grew this process past 20 GB and stalled the
+    # player (which then lost IMU samples in bursts)
+    collector = h.Collector(domain, paths=False)
     node = h.NodeProcess(domain, {'frontend': frontend, 'stereo': False},
                          params_file=ROOT / 'config' / 'sim.yaml')
     imu_published = [0]

@@ -279,7 +279,9 @@ def metrics_against(states, truth, config, odom=False):
     try:
         summary = evaluate(est, ref, config.evaluation)
         # the published covariance against the errors it should describe
-        summary.update(nees(est, [s.pose_covariance_ros for s in states], ref, round(
+        covariances = [s.odom_covariance_ros if odom else s.pose_covariance_ros
+                       for s in states]
+        summary.update(nees(est, covariances, ref, round(
             config.evaluation.max_time_difference_s * 1e9)).summary())
         return summary
     except EvaluationError as err:

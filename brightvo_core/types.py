@@ -266,6 +266,8 @@ class StateEstimate:
     ``pose_covariance_ros`` is 6x6 in ROS order [translation, rotation] in world axes; the
     smoother converts it once with geometry.covariance_gtsam_to_ros.
     ``twist_covariance_ros`` (body-frame [linear, angular]) is None where it is not known.
+    ``odom_covariance_ros`` is the covariance of T_odom_body in odom axes (ROS order); by
+    default pose_covariance_ros turned into them.
     """
 
     t_ns: int
@@ -277,6 +279,7 @@ class StateEstimate:
     status: EstimatorStatus = EstimatorStatus.TRACKING
     twist_covariance_ros: np.ndarray | None = None
     T_odom_body: np.ndarray | None = None
+    odom_covariance_ros: np.ndarray | None = None
 
     def __post_init__(self):
         _check_time(self.t_ns)
@@ -292,3 +295,8 @@ class StateEstimate:
         if self.twist_covariance_ros is not None:
             _set(self, 'twist_covariance_ros',
                  _frozen(self.twist_covariance_ros, (6, 6), 'twist_covariance_ros'))
+        odom_cov = self.odom_covariance_ros
+        if odom_cov is None:
+            R_odom_world = np.kron(np.eye(2), T_odom[:3, :3] @ T[:3, :3].T)
+            odom_cov = R_odom_world @ self.pose_covariance_ros @ R_odom_world.T
+        _set(self, 'odom_covariance_ros', _frozen(odom_cov, (6, 6), 'odom_covariance_ros'))

@@ -79,6 +79,8 @@ class SlidingWindowSmoother:
         self.recoveries = 0
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
+        self._odom_base = None  # (T_odom_world at the last initialise, odom covariance then)
+        self._odom_cov = None   # of the newest estimate's odom pose (survives resets)
 
     def use_landmarks(self, window):
         """Take visual measurements as landmarks of feature tracks (a LandmarkWindow)."""
@@ -114,6 +116,9 @@ class SlidingWindowSmoother:
                    noise.prior_velocity(init.velocity_sigma_m_s),
                    noise.prior_bias(init.gyro_bias_sigma_rad_s,
                                     self.backend.prior_accel_bias_sigma_m_s2))
+        # a new world frame: odom goes on from where it stood, with the error it had then
+        self._odom_base = (self._T_odom_body @ invert_transform(pose.matrix()),
+                           np.zeros((6, 6)) if self._odom_cov is None else self._odom_cov)
         return self.estimate(status)
 
     def _seed(self, t_ns, index, pose, velocity, bias, pose_noise, velocity_noise, bias_noise):
@@ -353,9 +358,28 @@ class SlidingWindowSmoother:
         pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R, last.pose_covariance))
         twist_cov = np.eye(6) * _UNKNOWN_VARIANCE
         twist_cov[:3, :3] = R.T @ self._velocity_cov @ R  # linear part in the body frame
+        self._odom_cov = self._odom_covariance(T, self._T_odom_body, pose_cov)
         return StateEstimate(last.t_ns, T, last.nav.velocity(), pose_cov,
                              last.bias.gyroscope(), last.bias.accelerometer(), status, twist_cov,
-                             self._T_odom_body)
+                             self._T_odom_body, self._odom_cov)
+
+    def _odom_covariance(self, T_world_body, T_odom_body, pose_cov_ros):
+        """
+        Return the covariance of the odom pose (ROS order, odom axes).
+
+        The estimate's own, plus the odom pose's offset from the estimate: the odom chain does
+        not take the corrections the window makes to the past, so it wanders off the best
+        estimate, and the truth is most likely near the estimate. Both frames start as one
+        gauge (after a reset, odom carries the covariance it had). Without the offset the
+        odometry's NEES on the 60 s drives was 2-3x the estimate's.
+        """
+        T_odom_world, carried = self._odom_base
+        expected = T_odom_world @ T_world_body
+        offset = np.zeros(6)
+        offset[:3] = T_odom_body[:3, 3] - expected[:3, 3]
+        offset[5] = yaw_of(T_odom_body[:3, :3] @ expected[:3, :3].T)
+        R = np.kron(np.eye(2), T_odom_body[:3, :3] @ T_world_body[:3, :3].T)
+        return R @ pose_cov_ros @ R.T + np.outer(offset, offset) + carried
 
     def predict(self, imu_segment, status):
         """IMU-rate propagation from the newest keyframe (not added to the graph)."""
@@ -382,7 +406,8 @@ class SlidingWindowSmoother:
         pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(T[:3, :3], cov_body))
         T_odom = self._T_odom_body @ invert_transform(last.nav.pose().matrix()) @ T
         return StateEstimate(t_ns, T, velocity, pose_cov, last.bias.gyroscope(),
-                             last.bias.accelerometer(), status, T_odom_body=T_odom)
+                             last.bias.accelerometer(), status, T_odom_body=T_odom,
+                             odom_covariance_ros=self._odom_covariance(T, T_odom, pose_cov))
 
     def health_problem(self, state):
         """Return a reason to reset when the estimate is implausible, else None."""

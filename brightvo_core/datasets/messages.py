@@ -343,7 +343,7 @@ class MessageEncoder:
         """
         Build a nav_msgs/Odometry from a StateEstimate: its continuous odom pose.
 
-        The covariance turns from the smoother's world axes into odom axes, is inflated when
+        The covariance is the odom pose's (StateEstimate.odom_covariance_ros), inflated when
         the estimate is worth less than usual (STATUS_INFLATION) and never has a zero on its
         diagonal. The twist is the body-frame velocity, as REP-105 puts it in the child frame;
         a twist covariance the estimate lacks is marked unknown (large).
@@ -354,9 +354,8 @@ class MessageEncoder:
                           angular=self._vector3(np.zeros(3)))
         twist_cov = (state.twist_covariance_ros if state.twist_covariance_ros is not None
                      else np.eye(6) * _UNKNOWN_COVARIANCE)
-        R_odom_world = np.kron(np.eye(2), state.T_odom_body[:3, :3] @ R.T)
         inflation = STATUS_INFLATION.get(state.status, 1.0)
-        pose_cov = inflation * (R_odom_world @ state.pose_covariance_ros @ R_odom_world.T)
+        pose_cov = inflation * np.array(state.odom_covariance_ros)
         pose_cov += np.eye(6) * _MIN_VARIANCE
         twist_cov = inflation * np.array(twist_cov) + np.eye(6) * _MIN_VARIANCE
         return self._new(

@@ -120,7 +120,8 @@ def play(domain, bag, *options, timeout_s=120.0):
 class Collector:
     """An rclpy node in the test process (its own context) recording vo_node's output."""
 
-    def __init__(self, domain):
+    def __init__(self, domain, paths=True):
+        """Join ``domain``; ``paths``: record /path too (each message holds the whole path)."""
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
@@ -129,19 +130,20 @@ class Collector:
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node('collector', context=self.context)
         self.odometry, self.paths, self.diagnostics = [], [], {}
-        self._subscribe()
+        self._subscribe(paths)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _subscribe(self):
+    def _subscribe(self, paths):
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         from nav_msgs.msg import Path as PathMsg
 
         self.node.create_subscription(Odometry, '/odom', self.odometry.append, 1000)
-        self.node.create_subscription(PathMsg, '/path', self.paths.append, 10)
+        if paths:
+            self.node.create_subscription(PathMsg, '/path', self.paths.append, 10)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                       10)
 

@@ -24,6 +24,7 @@ import dataclasses
 import itertools
 
 from brightvo_core.config import BrightVOConfig
+from brightvo_core.evaluation.consistency import nees
 from brightvo_core.evaluation.report import evaluate
 from brightvo_core.evaluation.trajectory import Trajectory
 from brightvo_core.geometry import invert_transform
@@ -126,6 +127,34 @@ def test_position_covariance_is_consistent(config, drive):
         error = state.T_world_body[:3, 3] - truth[t][:3, 3]
         nees.append(error @ np.linalg.solve(state.pose_covariance_ros[:3, :3], error))
     assert 1.0 < np.mean(nees) < 9.0, np.mean(nees)
+
+
+def test_odom_covariance_is_consistent_and_survives_a_reset(config, drive):
+    # the odom pose drifts off the estimate (it never takes the window's corrections of the
+    # past) and goes on through resets: its covariance must cover both
+    cfg = with_backend(config, mode='fused')
+    pipeline = VioPipeline(cfg, NoisyTruthFrontend(drive.truth, cfg.extrinsics.T_body_cam,
+                                                   seed=5, scale_walk_per_sqrt_s=0.0))
+    states, reset_at = {}, drive.frame_t_ns[350]
+    for item in drive.events():
+        if isinstance(item, ImuSample):
+            pipeline.add_imu(item)
+            continue
+        if item.t_ns == reset_at:
+            pipeline.reset('requested')
+        for state in pipeline.add_image(item):
+            states[state.t_ns] = state
+    stamps = sorted(states)
+    est = Trajectory(np.stack([states[t].T_odom_body for t in stamps]), stamps)
+    ref = Trajectory(np.stack([drive.truth[t] for t in stamps]), stamps)
+    result = nees(est, [states[t].odom_covariance_ros for t in stamps], ref, 1000).summary()
+    assert 1.0 < result['nees_position_mean'] < 9.0, result
+    before = max(t for t in stamps if t < reset_at)
+    after = min(t for t in stamps if t > reset_at)
+    variance = {t: np.trace(states[t].odom_covariance_ros[:3, :3]) for t in (before, after)}
+    assert variance[after] >= variance[before] > 0.01, variance
+    # the estimate's own covariance starts again with its new world frame
+    assert np.trace(states[after].pose_covariance_ros[:3, :3]) < 0.1 * variance[before]
 
 
 def test_covariance_is_published_in_ros_order_and_grows_without_absolute_reference(fused):
