@@ -39,6 +39,8 @@ import numpy as np
 LOG = logging.getLogger(__name__)
 _TIMING_HISTORY = 10_000
 _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zero motion is real
+# tracks that moved this far between two frames (about 1 px at 500 px focal length) moved
+_MOVING_PARALLAX_RAD = 0.002
 
 
 class StageTimings:
@@ -218,7 +220,8 @@ class VioPipeline:
             return []  # the first state needs the camera's motion as well as the IMU
         if self.uses_imu and len(samples) >= 2:
             init = initial_state(samples, self.config.extrinsics.T_body_imu,
-                                 self.config.backend, vo_velocity)
+                                 self.config.backend, vo_velocity,
+                                 self._camera_moving(relative))
         elif self.mode == 'vo' or (self._no_imu_at_all() and relative.metric):
             init = self._vo_only_start(vo_velocity)  # no IMU: VO chaining, IMU may join later
         else:
@@ -230,6 +233,23 @@ class VioPipeline:
                  'still' if init.still else 'moving')
         state = self._track(previous, frame, relative)
         return [first] if state is None else [first, state]
+
+    def _camera_moving(self, relative):
+        """
+        Whether the first frame pair shows motion that the IMU alone could miss (a cruise).
+
+        A metric translation well beyond its noise, or, with one camera, tracks that moved
+        apart by more than a pixel or so; without either, the IMU decides.
+        """
+        b = self.config.backend
+        if relative is None:
+            return False
+        if relative.metric:
+            t = relative.T_cprev_ccur[:3, 3]
+            return bool(np.linalg.norm(t) > b.still_vo_translation_m and t @ np.linalg.solve(
+                relative.covariance_rot_trans[3:, 3:], t) > _STILL_CHI2_3DOF)
+        cue = self._keyframe_cue() if self._keyframe_cue else None
+        return cue is not None and cue[0] > _MOVING_PARALLAX_RAD
 
     def _no_imu_at_all(self):
         """

@@ -63,11 +63,14 @@ def is_still(samples, backend):
                 and np.linalg.norm(accel.std(axis=0)) < backend.still_accel_std_m_s2)
 
 
-def initial_state(imu_samples, T_body_imu, backend, vo_velocity_body=None):
+def initial_state(imu_samples, T_body_imu, backend, vo_velocity_body=None,
+                  camera_moving=False):
     """
     Seed from the IMU samples of the init window (and the first VO motion when moving).
 
-    Still: gravity and gyro bias from the averages, zero velocity, tight priors. Moving:
+    Still: a quiet IMU, unless the camera sees motion (``camera_moving``: a car cruising on a
+    smooth road is as quiet as a parked one); then gravity and gyro bias from the averages,
+    zero velocity, tight priors. Moving:
     gravity from the averaged accelerometer (biased by the car's own acceleration, so a loose
     prior), velocity from the first VO displacement, gyro bias loosely around zero.
     """
@@ -77,7 +80,7 @@ def initial_state(imu_samples, T_body_imu, backend, vo_velocity_body=None):
     gyro = np.mean([s.gyro_rad_s for s in imu_samples], axis=0)
     accel = np.mean([s.accel_m_s2 for s in imu_samples], axis=0)
     R_world_body = gravity_aligned_rotation(R_bi @ accel)
-    if is_still(imu_samples, backend):
+    if is_still(imu_samples, backend) and not camera_moving:
         return InitialState(R_world_body, np.zeros(3), gyro, np.zeros(3), True,
                             backend.prior_roll_pitch_sigma_rad, backend.prior_velocity_sigma_m_s,
                             backend.prior_gyro_bias_sigma_rad_s)

@@ -12,6 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
+from pathlib import Path
+
 from brightvo_core.backend.initialisation import gravity_aligned_rotation, initial_state, is_still
 from brightvo_core.config import BackendConfig
 from brightvo_core.errors import EstimatorError
@@ -19,6 +21,8 @@ from brightvo_core.geometry import make_transform, so3_exp
 from brightvo_core.types import ImuSample
 import numpy as np
 import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def still_samples(R_world_imu, gyro_bias, n=200, seed=0, accel_noise=0.02, gyro_noise=0.003):
@@ -66,3 +70,40 @@ def test_moving_start_takes_velocity_from_vo_and_loosens_priors():
 def test_no_samples_is_an_estimator_error():
     with pytest.raises(EstimatorError, match='no IMU samples'):
         initial_state([], np.eye(4), BackendConfig())
+
+
+def test_a_quiet_imu_with_a_moving_camera_is_a_cruise_not_a_stop():
+    samples = still_samples(np.eye(3), np.zeros(3))
+    assert is_still(samples, BackendConfig())
+    init = initial_state(samples, np.eye(4), BackendConfig(), vo_velocity_body=[8.0, 0, 0],
+                         camera_moving=True)
+    assert not init.still and init.velocity_world_m_s[0] == pytest.approx(8.0)
+
+
+def trimmed(src, dst, skip_s):
+    """Write the bag from skip_s on (camera_info and /tf_static kept): a start while driving."""
+    from brightvo_core.datasets.rosbag import BagReader, BagWriter
+
+    with BagReader(src) as reader, BagWriter(dst) as writer:
+        cut = reader.start_time_ns + int(skip_s * 1e9)
+        for topic, msgtype, t_ns, raw in reader.raw_messages():
+            latched = topic.endswith(('tf_static', 'camera_info'))
+            if t_ns >= cut or latched:
+                writer.write(topic, max(t_ns, cut), reader.deserialize(raw, msgtype))
+    return dst
+
+
+@pytest.mark.parametrize('frontend, bound_m', [('tracks', 0.5), ('geometric', 2.0)])
+def test_a_stereo_start_while_cruising(tmp_path, frontend, bound_m):
+    # 6 s into the day drive the car cruises on a smooth road, its IMU as quiet as at rest:
+    # taken for standing, the start got zero velocity (+- 5 cm/s) and tracks ended 5.1 m off;
+    # measured since: tracks 0.21 m, geometric 1.03 m
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+
+    bag = trimmed(ROOT / 'bags' / 'sim_day.mcap', tmp_path / 'cruise.mcap', 6.0)
+    config = runner.bag_extrinsics(bag, load_config(ROOT / 'config' / 'sim.yaml'))
+    result = runner.run_pass(bag, config, runner.make_frontend(frontend, bag, config))
+    assert np.linalg.norm(result.states[0].velocity_world_m_s) > 3.0
+    odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
+    assert odom['ate_rmse_m'] < bound_m, odom
