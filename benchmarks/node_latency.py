@@ -15,7 +15,7 @@
 """
 vo_node latency through the real ROS graph: image published -> its odometry received.
 
-    python benchmarks/node_latency.py [BAG] [--frontends geometric brightvo] [--rate 1]
+    python benchmarks/node_latency.py [BAG] [--frontends geometric tracks brightvo] [--rate 1]
 
 vo_node runs as users start it (its console script, its own process, config/sim.yaml); this
 process replays the bag (brightvo_ros.play.Player) and listens to ``/odom``, so publish and
@@ -96,7 +96,7 @@ def measure(bag, frontend, rate):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', nargs='?', default=str(ROOT / 'bags' / 'sim_day.mcap'))
-    parser.add_argument('--frontends', nargs='+', default=['geometric', 'brightvo'])
+    parser.add_argument('--frontends', nargs='+', default=['geometric', 'tracks', 'brightvo'])
     parser.add_argument('--rate', type=float, default=1.0, help='replay rate (default 1)')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)

@@ -127,8 +127,11 @@ def soak(bag, frontend, rate, period_s, loops):
             time.sleep(3.0)
         diagnostics = dict(collector.diagnostics)
     finally:
+        died = node.process.poll()  # before the stop: an exit of its own is a finding
         node.stop(signal.SIGINT)
         collector.close()
+    diagnostics['_exit_before_stop'] = died
+    diagnostics['_node_output'] = node.text[-20_000:]
     return memory.samples, imu_published[0], diagnostics
 
 
@@ -188,6 +191,10 @@ def main(argv=None):
     write_text_atomic(out / 'soak.json', json.dumps(
         {'summary': summary, 'diagnostics': diagnostics, 'samples': samples}, indent=1) + '\n')
     plot(samples, out / 'soak.png', summary)
+    if diagnostics['_exit_before_stop'] is not None:
+        print(f'vo_node EXITED during the soak (code {diagnostics["_exit_before_stop"]}); its '
+              f'last output is in {out}/soak.json (_node_output):\n'
+              + diagnostics['_node_output'][-3000:])
     for key, value in summary.items():
         print(f'{key:<22} {value:.3f}' if isinstance(value, float) else f'{key:<22} {value}')
     flat = abs(summary['rss_ratio'] - 1.0) <= 0.10

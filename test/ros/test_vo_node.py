@@ -234,11 +234,10 @@ def test_network_mono_reliable_sim_time_raw(domain, collector):
 
 
 def test_feature_tracks_stereo_best_effort(domain, collector):
-    # half speed: the landmark smoother takes ~45 ms a frame (26 ms update, 12 ms of
-    # marginal covariances) beside the player and decoding on 2 cores; at 1x 11 of 200
-    # frames dropped as busy (issue 14's speed part is open)
+    # in real time: with keyframes by parallax the landmark smoother runs on about half the
+    # frames (before them, at 1x 11 of 200 frames were dropped as busy)
     replay_and_check(domain, collector, 'tracks stereo', frontend='tracks',
-                     play_options=('--qos', 'best_effort', '--rate', '0.5'))
+                     play_options=('--qos', 'best_effort'))
     assert collector.diagnostics.get('camera') == 'stereo'
 
 
