@@ -77,7 +77,7 @@ class VoNode(Node):
         # the network is monocular: a right camera on the bus is not its input
         self.stereo_wanted = self.options.stereo and self.network is None
         self._lock = threading.Lock()
-        self._path = collections.deque(maxlen=self.options.path_max_length)
+        self._path = collections.deque(maxlen=self.options.path_max_length)  # PoseStamped
         self._last_stamp_ns = None
         self._first_left_ns = None
         self._imu_frame = ''
@@ -290,10 +290,11 @@ class VoNode(Node):
         if self.tf.publishing and self.context.ok():
             self.tf.send(conversions.transform_stamped(self.encoder, state, frames.odom_frame,
                                                        frames.base_frame))
+        pose = self.encoder.pose_stamped(state.t_ns, state.T_odom_body, frames.odom_frame)
         with self._lock:
-            self._path.append((state.t_ns, state.T_odom_body))
+            self._path.append(pose)  # built once: see MessageEncoder.path_of
             poses = list(self._path)
-        self._publish(self.path_pub, self.encoder.path(state.t_ns, poses, frames.odom_frame))
+        self._publish(self.path_pub, self.encoder.path_of(state.t_ns, poses, frames.odom_frame))
 
     def diagnostics(self):
         """Return every counter of the node, its intakes and the estimator, by name."""

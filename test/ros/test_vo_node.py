@@ -179,9 +179,28 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
                 reference_ate = reference_without(DAY, frontend, mono, imu, dropped, tmp)
         assert_good_odometry(collector.odometry, stamps, truth, config, reference_ate, label,
                              collector.diagnostics, rel_tolerance=rel_tolerance)
+        assert_path_follows_odometry(collector, label)
     finally:
         assert_clean_stop(node, stop)
     return node
+
+
+def assert_path_follows_odometry(collector, label):
+    """
+    Check that the newest Path holds the odometry poses so far, the newest last.
+
+    Best effort may lose a message of either, so the last few are compared by stamp.
+    """
+    assert collector.paths, f'{label}: no Path published'
+    path = collector.paths[-1]
+    odometry = {stamp_ns(m.header.stamp): m.pose.pose.position for m in collector.odometry}
+    stamps = [stamp_ns(p.header.stamp) for p in path.poses]
+    assert len(stamps) >= 0.9 * len(odometry) and stamps == sorted(stamps), label
+    assert path.header.frame_id == 'odom' and path.poses[-1].header.frame_id == 'odom'
+    for pose in path.poses[-5:]:
+        expected = odometry.get(stamp_ns(pose.header.stamp))
+        if expected is not None:
+            assert abs(pose.pose.position.x - expected.x) < 1e-9, label
 
 
 def test_geometric_stereo_reliable_wall_clock_compressed(domain, collector):
