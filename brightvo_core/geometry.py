@@ -190,8 +190,13 @@ def pose_covariance_body_to_world(R_world_body, cov_rot_trans):
     For T = T_hat exp(xi), the world position error is R dp and the world rotation error
     R dtheta, so both blocks turn by R; the order stays [rotation, translation].
     """
-    cov = _check_covariance(cov_rot_trans)
-    R2 = np.kron(np.eye(2), np.asarray(R_world_body, dtype=float))
+    return rotate_pose_covariance(R_world_body, cov_rot_trans)
+
+
+def rotate_pose_covariance(R_new_old, cov):
+    """Turn a 6x6 pose covariance into other axes (either block order: both halves turn)."""
+    cov = _check_covariance(cov)
+    R2 = np.kron(np.eye(2), np.asarray(R_new_old, dtype=float))
     return R2 @ cov @ R2.T
 
 

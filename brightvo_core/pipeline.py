@@ -43,6 +43,13 @@ _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zer
 _MOVING_PARALLAX_RAD = 0.002
 
 
+def _translation_test(relative):
+    """Return (length in m, chi-square under zero motion) of a front end's translation."""
+    t = relative.T_cprev_ccur[:3, 3]
+    return float(np.linalg.norm(t)), float(t @ np.linalg.solve(
+        relative.covariance_rot_trans[3:, 3:], t))
+
+
 class StageTimings:
     """
     Recent per-stage durations in ms (bounded, so memory stays flat).
@@ -147,9 +154,11 @@ class VioPipeline:
         relative = self._front_end(anchor, frame)
         if self._keyframe is None:
             states = self._initialise(previous, frame, relative)
-        elif not self._is_keyframe(anchor, frame, relative):
-            return self._between_keyframes(anchor, frame, relative)
         else:
+            state = (None if self._is_keyframe(anchor, frame, relative)
+                     else self._between_keyframes(anchor, frame, relative))
+            if state is not None:
+                return [state]
             state = self._track(anchor, frame, relative)
             states = [] if state is None else [state]
         self._keyframe = frame if self.smoother.initialised else None
@@ -167,24 +176,25 @@ class VioPipeline:
         if cue is None or relative is None or (
                 frame.t_ns - anchor.t_ns >= b.keyframe_max_interval_s * 1e9):
             return True
-        if not relative.metric and self._imu_segment(anchor.t_ns, frame.t_ns, False) is None:
-            return True  # nothing to place the frame with but the window
         parallax_rad, tracked = cue
         return parallax_rad >= b.keyframe_parallax_rad or tracked < b.keyframe_min_tracked
 
     def _between_keyframes(self, anchor, frame, relative):
         """
-        Estimate a frame between keyframes without touching the window.
+        Estimate a frame between keyframes without touching the window, or return None.
 
         From the last keyframe by the IMU's prediction; without IMU, by the front end's
-        motion from the keyframe.
+        motion from the keyframe. A direction without IMU places nothing: then the frame is
+        a keyframe after all.
         """
-        self.counters['frames between keyframes'] += 1
         segment = self._imu_segment(anchor.t_ns, frame.t_ns, False)
+        if segment is None and not relative.metric:
+            return None
+        self.counters['frames between keyframes'] += 1
         status = self._status(frame, segment, relative, False)
         if segment is not None:
-            return [self.smoother.predict(segment, status)]
-        return [self.smoother.follow(frame.t_ns, relative, status)]
+            return self.smoother.predict(segment, status)
+        return self.smoother.follow(frame.t_ns, relative, status)
 
     def _front_end(self, previous, frame):
         if self.frontend is None:
@@ -241,13 +251,12 @@ class VioPipeline:
         A metric translation well beyond its noise, or, with one camera, tracks that moved
         apart by more than a pixel or so; without either, the IMU decides.
         """
-        b = self.config.backend
         if relative is None:
             return False
         if relative.metric:
-            t = relative.T_cprev_ccur[:3, 3]
-            return bool(np.linalg.norm(t) > b.still_vo_translation_m and t @ np.linalg.solve(
-                relative.covariance_rot_trans[3:, 3:], t) > _STILL_CHI2_3DOF)
+            length, chi2 = _translation_test(relative)
+            return bool(length > self.config.backend.still_vo_translation_m
+                        and chi2 > _STILL_CHI2_3DOF)
         cue = self._keyframe_cue() if self._keyframe_cue else None
         return cue is not None and cue[0] > _MOVING_PARALLAX_RAD
 
@@ -313,14 +322,14 @@ class VioPipeline:
         if segment is None or relative is None:
             self._accel_at_rest = None
             return False
-        t = relative.T_cprev_ccur[:3, 3]
         cov_t = relative.covariance_rot_trans[3:, 3:]
+        length, chi2 = _translation_test(relative)
         mean_accel = np.mean([s.accel_m_s2 for s in segment.samples], axis=0)
         b = self.config.backend
-        still = (np.linalg.norm(t) <= b.still_vo_translation_m
+        still = (length <= b.still_vo_translation_m
                  # a front end that did not observe the translation cannot vouch for rest
                  and np.sqrt(np.trace(cov_t) / 3) <= b.still_vo_max_sigma_m
-                 and t @ np.linalg.solve(cov_t, t) <= _STILL_CHI2_3DOF
+                 and chi2 <= _STILL_CHI2_3DOF
                  and is_still(segment.samples, self.config.backend)
                  and not self._pulling_away(mean_accel))
         if not still:

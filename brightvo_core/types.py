@@ -22,7 +22,7 @@ so a value can be shared between threads and never changes under its reader.
 from dataclasses import dataclass, field
 import enum
 
-from brightvo_core.geometry import check_transform
+from brightvo_core.geometry import check_transform, rotate_pose_covariance
 import numpy as np
 
 
@@ -297,6 +297,6 @@ class StateEstimate:
                  _frozen(self.twist_covariance_ros, (6, 6), 'twist_covariance_ros'))
         odom_cov = self.odom_covariance_ros
         if odom_cov is None:
-            R_odom_world = np.kron(np.eye(2), T_odom[:3, :3] @ T[:3, :3].T)
-            odom_cov = R_odom_world @ self.pose_covariance_ros @ R_odom_world.T
+            odom_cov = rotate_pose_covariance(T_odom[:3, :3] @ T[:3, :3].T,
+                                              self.pose_covariance_ros)
         _set(self, 'odom_covariance_ros', _frozen(odom_cov, (6, 6), 'odom_covariance_ros'))

@@ -35,6 +35,7 @@ from brightvo_core.geometry import (
     invert_transform,
     make_transform,
     pose_covariance_body_to_world,
+    rotate_pose_covariance,
     yaw_of,
     yaw_rotation,
 )
@@ -378,8 +379,8 @@ class SlidingWindowSmoother:
         offset = np.zeros(6)
         offset[:3] = T_odom_body[:3, 3] - expected[:3, 3]
         offset[5] = yaw_of(T_odom_body[:3, :3] @ expected[:3, :3].T)
-        R = np.kron(np.eye(2), T_odom_body[:3, :3] @ T_world_body[:3, :3].T)
-        return R @ pose_cov_ros @ R.T + np.outer(offset, offset) + carried
+        return (rotate_pose_covariance(T_odom_body[:3, :3] @ T_world_body[:3, :3].T,
+                                       pose_cov_ros) + np.outer(offset, offset) + carried)
 
     def predict(self, imu_segment, status):
         """IMU-rate propagation from the newest keyframe (not added to the graph)."""
