@@ -222,6 +222,16 @@ class BackendConfig:
     prior_gyro_bias_sigma_rad_s: float = 5e-3
     prior_accel_bias_sigma_m_s2: float = 0.1
     init_window_s: float = 1.0
+    # one camera + IMU from a moving start (backend.inertial_alignment): the first tracks are
+    # solved for scale, gravity, velocity and biases over a window of vi_align_min_window_s
+    # growing to vi_align_window_s (then sliding); taken once the newest velocity is known
+    # this well. After vi_align_max_wait_s without, the rough start of a moving single camera
+    # is taken instead (speed unknown); 0 turns the alignment off
+    vi_align_min_window_s: float = 1.0
+    vi_align_window_s: float = 3.0
+    vi_align_max_velocity_sigma_m_s: float = 0.3
+    vi_align_max_iterations: int = 15
+    vi_align_max_wait_s: float = 10.0
     # still: gyro spread and accelerometer spread over the init window below these
     still_gyro_std_rad_s: float = 0.01
     still_accel_std_m_s2: float = 0.1
@@ -264,7 +274,11 @@ class BackendConfig:
         if self.mode not in BACKEND_MODES:
             raise ConfigError(f'backend.mode: {self.mode!r} not in {BACKEND_MODES}')
         _check_positive('backend', self, [f.name for f in dataclasses.fields(self)
-                                          if f.name not in ('factorization', 'mode')])
+                                          if f.name not in ('factorization', 'mode',
+                                                            'vi_align_max_wait_s')])
+        if self.vi_align_max_wait_s < 0:
+            raise ConfigError('backend.vi_align_max_wait_s: must be >= 0 (0: no alignment), '
+                              f'got {self.vi_align_max_wait_s}')
         if self.keyframe_min_tracked > 1:
             raise ConfigError('backend.keyframe_min_tracked: a share of the tracks, must be '
                               f'<= 1, got {self.keyframe_min_tracked}')

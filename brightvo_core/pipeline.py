@@ -29,6 +29,7 @@ import threading
 import time
 
 from brightvo_core.backend.gnss import GnssAligner
+from brightvo_core.backend.inertial_alignment import AlignmentFrame, InertialAligner
 from brightvo_core.backend.initialisation import initial_state, InitialState, is_still
 from brightvo_core.backend.smoother import SlidingWindowSmoother
 from brightvo_core.errors import EstimatorError
@@ -39,8 +40,11 @@ import numpy as np
 LOG = logging.getLogger(__name__)
 _TIMING_HISTORY = 10_000
 _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zero motion is real
-# tracks that moved this far between two frames (about 1 px at 500 px focal length) moved
-_MOVING_PARALLAX_RAD = 0.002
+# tracks that moved this far between two frames (0.12 px at the simulator's 230 px focal
+# length) moved: on the simulated day drive, standing frames move 0.03 px (median), the car
+# pulling away at 1.1 m/s 0.37 px; the 0.46 px used before took that for a stop, and one
+# camera ended 15 m off
+_MOVING_PARALLAX_RAD = 0.0013
 
 
 def _translation_test(relative):
@@ -90,6 +94,7 @@ class VioPipeline:
                                  'direction only; without IMU nothing gives the scale '
                                  '(use backend.mode fused)')
         self.frontend = frontend if self.mode != 'imu' else None
+        self._metric_frontend = getattr(self.frontend, 'metric', True)
         self.imu = ImuBuffer(config.imu)
         self.smoother = SlidingWindowSmoother(config)
         # a front end that keeps feature tracks: they become landmarks in the window
@@ -98,6 +103,12 @@ class VioPipeline:
         if self._tracks is not None:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam))
+        # one camera + IMU: a moving start is solved from the first tracks (scale, gravity)
+        self._aligner = None
+        if self._tracks is not None and self.uses_imu and not self._metric_frontend:
+            self._aligner = InertialAligner(config.backend, self.smoother.pim_params,
+                                            self.smoother.landmarks,
+                                            config.extrinsics.T_body_imu)
         self.timings = StageTimings()
         self.counters = collections.Counter()
         self._previous = None
@@ -128,6 +139,8 @@ class VioPipeline:
         self.counters['resets'] += 1
         self.smoother.reset()
         self.gnss.reset()
+        if self._aligner is not None:
+            self._aligner.clear()
         self._init_ns = None
         self._last_vo_ns = None
 
@@ -219,41 +232,92 @@ class VioPipeline:
         return segment
 
     def _initialise(self, previous, frame, relative):
-        """Seed at the previous frame, then track the current one."""
-        window_ns = int(self.config.backend.init_window_s * 1e9)
+        """Seed at the previous frame, then track the current one (or align, then seed)."""
+        b = self.config.backend
+        window_ns = int(b.init_window_s * 1e9)
         samples = self.imu.window(previous.t_ns - window_ns, previous.t_ns)
         vo_velocity = None
         if relative is not None and relative.metric:
             T_body, _ = self.smoother.body_motion(relative)
             vo_velocity = T_body[:3, 3] / ((frame.t_ns - previous.t_ns) * 1e-9)
+        moving = self._camera_moving(relative)
+        if self._aligning(samples, moving):
+            states = self._aligned_start(previous, frame)  # the tracks, not the pair's pose
+            if states is not None:
+                return states
         if self.mode == 'fused' and relative is None:
             return []  # the first state needs the camera's motion as well as the IMU
         if self.uses_imu and len(samples) >= 2:
-            init = initial_state(samples, self.config.extrinsics.T_body_imu,
-                                 self.config.backend, vo_velocity,
-                                 self._camera_moving(relative))
+            init = initial_state(samples, self.config.extrinsics.T_body_imu, b, vo_velocity,
+                                 moving)
         elif self.mode == 'vo' or (self._no_imu_at_all() and relative.metric):
             init = self._vo_only_start(vo_velocity)  # no IMU: VO chaining, IMU may join later
         else:
             return []  # waiting for IMU before the first state
-        first = self.smoother.initialise(previous.t_ns, init)
-        self._init_ns = previous.t_ns
-        self.counters['initialisations'] += 1
-        LOG.info('initialised at %d ns (%s start)', previous.t_ns,
-                 'still' if init.still else 'moving')
+        first = self._seed(previous, init, 'still' if init.still else 'moving')
         state = self._track(previous, frame, relative)
         return [first] if state is None else [first, state]
+
+    def _aligning(self, samples, moving):
+        """Whether this start goes through the visual-inertial alignment (one camera, moving)."""
+        b = self.config.backend
+        return (self._aligner is not None and len(samples) >= 2 and b.vi_align_max_wait_s > 0
+                and bool(self._aligner.frames or moving or not is_still(samples, b)))
+
+    def _aligned_start(self, previous, frame):
+        """Return the first states by the alignment: [] while it waits, None if it gave up."""
+        aligned = self._align(previous, frame)
+        if aligned is not None:
+            self._aligner.clear()
+            return [self._seed(frame, aligned, 'aligned')]
+        if self._aligner.waited_s < self.config.backend.vi_align_max_wait_s:
+            return []
+        LOG.warning('no visual-inertial alignment after %.1f s (the scale needs acceleration); '
+                    'starting with the speed unknown', self._aligner.waited_s)
+        self.counters['alignments given up'] += 1
+        self._aligner.clear()
+        return None
+
+    def _seed(self, frame, init, kind):
+        """Start the smoother at a frame from an InitialState; returns the first estimate."""
+        first = self.smoother.initialise(frame.t_ns, init)
+        self._init_ns = frame.t_ns
+        self.counters['initialisations'] += 1
+        LOG.info('initialised at %d ns (%s start)', frame.t_ns, kind)
+        return first
+
+    def _align(self, previous, frame):
+        """
+        Buffer the frame pair for the visual-inertial alignment; its InitialState or None.
+
+        The buffer holds consecutive frames only: a gap in the IMU starts it again.
+        """
+        aligner = self._aligner
+        segment = self._imu_segment(previous.t_ns, frame.t_ns, False)
+        if segment is None:
+            aligner.clear()
+            return None
+        tracked_previous, tracked = self._tracks()
+        if not aligner.frames or aligner.frames[-1].t_ns != previous.t_ns:
+            aligner.clear()
+            aligner.add(AlignmentFrame(previous.t_ns, tracked_previous))
+        aligner.add(AlignmentFrame(frame.t_ns, tracked, segment))
+        start, tries = time.perf_counter(), aligner.tries
+        init = aligner.solve()
+        if aligner.tries > tries:  # most frames only wait for the next try
+            self.timings.record('alignment', start)
+        self.counters['frames aligning' if init is None else 'alignments'] += 1
+        return init
 
     def _camera_moving(self, relative):
         """
         Whether the first frame pair shows motion that the IMU alone could miss (a cruise).
 
         A metric translation well beyond its noise, or, with one camera, tracks that moved
-        apart by more than a pixel or so; without either, the IMU decides.
+        apart by more than a fraction of a pixel; without either, the IMU decides. (One
+        camera's pair pose is no judge: below its static flow it claims zero translation.)
         """
-        if relative is None:
-            return False
-        if relative.metric:
+        if relative is not None and relative.metric and self._metric_frontend:
             length, chi2 = _translation_test(relative)
             return bool(length > self.config.backend.still_vo_translation_m
                         and chi2 > _STILL_CHI2_3DOF)

@@ -345,3 +345,19 @@ class BagWriter:
         raw = jazzy_typestore().serialize_cdr(msg, msg.__msgtype__)
         self._writer.write(connection, int(t_ns), raw)
         self.counts[topic] += 1
+
+
+def write_from(src, dst, skip_s, overwrite=False):
+    """
+    Write the bag ``src`` from ``skip_s`` seconds in to ``dst``: a start while driving.
+
+    Latched topics (``/tf_static``, camera_info) are kept from before the cut, stamped at it,
+    so the shorter bag still describes its sensors. Returns ``dst``.
+    """
+    with BagReader(src) as reader, BagWriter(dst, overwrite=overwrite) as writer:
+        cut = reader.start_time_ns + int(skip_s * 1e9)
+        for topic, msgtype, t_ns, raw in reader.raw_messages():
+            latched = topic.endswith(('tf_static', 'camera_info'))
+            if t_ns >= cut or latched:
+                writer.write(topic, max(t_ns, cut), reader.deserialize(raw, msgtype))
+    return dst

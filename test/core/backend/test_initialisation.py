@@ -16,6 +16,7 @@ from pathlib import Path
 
 from brightvo_core.backend.initialisation import gravity_aligned_rotation, initial_state, is_still
 from brightvo_core.config import BackendConfig
+from brightvo_core.datasets.rosbag import write_from
 from brightvo_core.errors import EstimatorError
 from brightvo_core.geometry import make_transform, so3_exp
 from brightvo_core.types import ImuSample
@@ -80,19 +81,6 @@ def test_a_quiet_imu_with_a_moving_camera_is_a_cruise_not_a_stop():
     assert not init.still and init.velocity_world_m_s[0] == pytest.approx(8.0)
 
 
-def trimmed(src, dst, skip_s):
-    """Write the bag from skip_s on (camera_info and /tf_static kept): a start while driving."""
-    from brightvo_core.datasets.rosbag import BagReader, BagWriter
-
-    with BagReader(src) as reader, BagWriter(dst) as writer:
-        cut = reader.start_time_ns + int(skip_s * 1e9)
-        for topic, msgtype, t_ns, raw in reader.raw_messages():
-            latched = topic.endswith(('tf_static', 'camera_info'))
-            if t_ns >= cut or latched:
-                writer.write(topic, max(t_ns, cut), reader.deserialize(raw, msgtype))
-    return dst
-
-
 @pytest.mark.parametrize('frontend, bound_m', [('tracks', 0.5), ('geometric', 2.0)])
 def test_a_stereo_start_while_cruising(tmp_path, frontend, bound_m):
     # 6 s into the day drive the car cruises on a smooth road, its IMU as quiet as at rest:
@@ -101,7 +89,7 @@ def test_a_stereo_start_while_cruising(tmp_path, frontend, bound_m):
     from brightvo_core import runner
     from brightvo_core.config import load_config
 
-    bag = trimmed(ROOT / 'bags' / 'sim_day.mcap', tmp_path / 'cruise.mcap', 6.0)
+    bag = write_from(ROOT / 'bags' / 'sim_day.mcap', tmp_path / 'cruise.mcap', 6.0)
     config = runner.bag_extrinsics(bag, load_config(ROOT / 'config' / 'sim.yaml'))
     result = runner.run_pass(bag, config, runner.make_frontend(frontend, bag, config))
     assert np.linalg.norm(result.states[0].velocity_world_m_s) > 3.0

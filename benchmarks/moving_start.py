@@ -1,0 +1,126 @@
+# Copyright 2026 The brightvo authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Starts while driving: each bag cut at several offsets, run with `tracks` + IMU.
+
+Per (bag, offset, cameras) it prints the published odometry's ATE (SE(3) aligned, m and %
+of the path), how long after the cut the first estimate came, the first speed against the
+truth's, and with one camera the visual-inertial alignment's tries and their median time;
+`--compare` reruns one camera with the alignment off (backend.vi_align_max_wait_s 0: the
+start before it). Plots ATE against the offset (OUT/moving_start.png). From the root:
+
+    .venv/bin/python benchmarks/moving_start.py [--bags bags/sim_day.mcap ...]
+        [--offsets 0,3,6,9,12] [--compare] [--out runs/moving_start]
+"""
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+import tempfile
+
+from brightvo_core import runner
+from brightvo_core.config import load_config
+from brightvo_core.datasets.rosbag import write_from
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_one(bag, mono, config):
+    config = runner.bag_extrinsics(bag, config)
+    result = runner.run_pass(bag, config,
+                             runner.make_frontend('tracks', bag, config, mono=mono))
+    odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True) or {}
+    truth = {s.t_ns: s for s in result.ground_truth}
+    row = {'ate_m': odom.get('ate_rmse_m', float('nan')),
+           'ate_pct': 100 * odom.get('ate_rmse_m', float('nan')) / max(
+               odom.get('path_length_m', float('nan')), 1e-9),
+           'estimates': len(result.states),
+           'alignment_tries': result.timings.get('alignment', {}).get('n', 0),
+           'alignment_median_ms': result.timings.get('alignment', {}).get('median_ms', 0.0)}
+    if result.states:
+        first = result.states[0]
+        row['first_after_s'] = (first.t_ns - result.ground_truth[0].t_ns) * 1e-9
+        row['first_speed_m_s'] = float(np.linalg.norm(first.velocity_world_m_s))
+        if first.t_ns in truth:
+            row['true_speed_m_s'] = float(np.linalg.norm(truth[first.t_ns].velocity_world_m_s))
+    return row
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--bags', nargs='+', default=[str(ROOT / 'bags' / 'sim_day.mcap'),
+                                                      str(ROOT / 'bags' / 'sim_night.mcap')])
+    parser.add_argument('--offsets', default='0,3,6,9,12')
+    parser.add_argument('--config', default=str(ROOT / 'config' / 'sim.yaml'))
+    parser.add_argument('--compare', action='store_true',
+                        help='also one camera with the alignment off')
+    parser.add_argument('--out', default=str(ROOT / 'runs' / 'moving_start'))
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = load_config(args.config)
+    off = dataclasses.replace(config, backend=dataclasses.replace(config.backend,
+                                                                  vi_align_max_wait_s=0.0))
+    variants = [('stereo', False, config), ('mono', True, config)]
+    if args.compare:
+        variants.append(('mono, no alignment', True, off))
+    offsets = [float(x) for x in args.offsets.split(',')]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for bag in args.bags:
+            for offset in offsets:
+                cut = write_from(bag, Path(tmp) / f'{Path(bag).stem}_{offset:g}.mcap', offset)
+                for name, mono, cfg in variants:
+                    row = {'bag': Path(bag).name, 'offset_s': offset, 'cameras': name,
+                           **run_one(cut, mono, cfg)}
+                    rows.append(row)
+                    print(f"{row['bag']:>16} +{offset:4.1f} s {name:>18}: ATE "
+                          f"{row['ate_m']:7.3f} m ({row['ate_pct']:5.2f} %), first after "
+                          f"{row.get('first_after_s', float('nan')):4.1f} s at "
+                          f"{row.get('first_speed_m_s', float('nan')):5.2f} m/s (true "
+                          f"{row.get('true_speed_m_s', float('nan')):5.2f}), alignment "
+                          f"tries {row['alignment_tries']} of median "
+                          f"{row['alignment_median_ms']:.0f} ms", flush=True)
+    (out / 'moving_start.json').write_text(json.dumps(rows, indent=1))
+    plot(rows, out / 'moving_start.png')
+    print(f'wrote {out / "moving_start.json"} and {out / "moving_start.png"}')
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for key in sorted({(r['bag'], r['cameras']) for r in rows}):
+        mine = [r for r in rows if (r['bag'], r['cameras']) == key]
+        ax.plot([r['offset_s'] for r in mine], [r['ate_m'] for r in mine], 'o-',
+                label=f'{key[0]} {key[1]}')
+    ax.set_yscale('log')
+    ax.set_xlabel('start, s into the drive')
+    ax.set_ylabel('odometry ATE, m')
+    ax.set_title('Starting while driving (tracks + IMU)')
+    ax.legend(fontsize=7)
+    ax.grid(True, which='both', alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == '__main__':
+    main()
