@@ -45,6 +45,7 @@ _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zer
 # pulling away at 1.1 m/s 0.37 px; the 0.46 px used before took that for a stop, and one
 # camera ended 15 m off
 _MOVING_PARALLAX_RAD = 0.0013
+_ALIGN_IMU_WAIT_S = 1.0
 
 
 def _translation_test(relative):
@@ -290,16 +291,20 @@ class VioPipeline:
         """
         Buffer the frame pair for the visual-inertial alignment; its InitialState or None.
 
-        The buffer holds consecutive frames only: a gap in the IMU starts it again.
+        Each buffered frame joins the one before it by IMU. A frame the IMU does not cover
+        yet (it came late: the node's sync went on without it) is left out and the next one
+        joins from the last buffered; IMU missing for longer than _ALIGN_IMU_WAIT_S starts
+        the buffer again.
         """
         aligner = self._aligner
-        segment = self._imu_segment(previous.t_ns, frame.t_ns, False)
+        t0_ns = aligner.frames[-1].t_ns if aligner.frames else previous.t_ns
+        segment = self._imu_segment(t0_ns, frame.t_ns, False)
         if segment is None:
-            aligner.clear()
+            if frame.t_ns - t0_ns > _ALIGN_IMU_WAIT_S * 1e9:
+                aligner.clear()
             return None
         tracked_previous, tracked = self._tracks()
-        if not aligner.frames or aligner.frames[-1].t_ns != previous.t_ns:
-            aligner.clear()
+        if not aligner.frames:
             aligner.add(AlignmentFrame(previous.t_ns, tracked_previous))
         aligner.add(AlignmentFrame(frame.t_ns, tracked, segment))
         start, tries = time.perf_counter(), aligner.tries

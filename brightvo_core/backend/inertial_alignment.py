@@ -43,6 +43,7 @@ import itertools
 import logging
 
 from brightvo_core.backend.initialisation import gravity_aligned_rotation, InitialState
+from brightvo_core.imu.buffer import ImuSegment
 from brightvo_core.imu.preintegration import preintegrate
 import gtsam
 from gtsam.symbol_shorthand import B, L, V, X
@@ -63,7 +64,8 @@ _SAME_SPEED = 0.1           # ... unless their speeds agree to this share
 # the aligner runs only when the camera moved, so a solution at rest is the collapse (scene
 # and speed shrunk to nothing, a steady speed read as a tilt), however tight its marginal
 _MIN_SPEED_M_S = 0.3
-_RETRY_S = 0.5              # between tries: each costs about a second of CPU
+_RETRY_S = 0.5              # between tries: each costs a few tenths of a second of CPU
+_SOLVED_FRAMES = 20
 _START_TILT_SIGMA_RAD = 0.3
 _START_GYRO_BIAS_SIGMA_RAD_S = 0.05
 # marginals assume the model is exact; the tracks' errors are not white
@@ -114,6 +116,7 @@ class InertialAligner:
         self.first_ns = None   # when buffering began (not moved by sliding)
         self._tried_ns = None
         self._projections = 0  # in the last try's graph
+        self._used = []        # the frames of the try being solved (_frames_to_solve)
         self.tries = 0
         self.last = None       # the last Alignment tried (accepted or not), for diagnostics
 
@@ -151,23 +154,47 @@ class InertialAligner:
             return None
         self._tried_ns = newest
         self.tries += 1
+        self._used = self._frames_to_solve()
         zero = gtsam.imuBias.ConstantBias()
-        pims = [preintegrate(f.segment, self.pim_params, zero) for f in self.frames[1:]]
+        pims = [preintegrate(f.segment, self.pim_params, zero) for f in self._used[1:]]
         rotations = [np.eye(3)]
         for pim in pims:
             rotations.append(rotations[-1] @ pim.deltaRij().matrix())
         tracks = self._observations(rotations)
-        structure = _structure(tracks, rotations, len(self.frames))
+        structure = _structure(tracks, rotations, len(self._used))
         if structure is None:
             LOG.debug('alignment over %.1f s: no structure from %d tracks', self.span_s,
                       len(tracks))
             return None
         return self._judge(self._adjust_from_each_start(pims, rotations, *structure))
 
+    def _frames_to_solve(self):
+        """
+        At most _SOLVED_FRAMES of the window, evenly spread (their IMU segments joined).
+
+        The adjustment's cost grows with the frames, and 10 Hz over 3 s holds more than the
+        scale needs. The newest frame and the last try's newest are always among them.
+        """
+        frames = self.frames
+        stride = -(-len(frames) // _SOLVED_FRAMES)
+        keep = set(range(0, len(frames), stride)) | {len(frames) - 1}
+        if self.last is not None:
+            keep |= {k for k, f in enumerate(frames) if f.t_ns == self.last.t_ns}
+        used, samples = [], []
+        for k, frame in enumerate(frames):
+            if frame.segment is not None:
+                samples += list(frame.segment.samples[1 if samples else 0:])
+            if k in keep:
+                segment = None if not used else ImuSegment(used[-1].t_ns, frame.t_ns,
+                                                           tuple(samples))
+                used.append(AlignmentFrame(frame.t_ns, frame.tracked, segment))
+                samples = list(frame.segment.samples[-1:]) if frame.segment else []
+        return used
+
     def _observations(self, rotations):
         """Track id -> [(frame index, unit ray in first-body axes, angle sigma)], long tracks."""
         tracks = {}
-        for k, frame in enumerate(self.frames):
+        for k, frame in enumerate(self._used):
             tracked = frame.tracked
             rays = np.column_stack([tracked.points, np.ones(len(tracked))]) @ self.K_inv.T
             rays = rays @ (rotations[k] @ self.R_bc).T
@@ -181,12 +208,12 @@ class InertialAligner:
 
     def _adjust_from_each_start(self, pims, rotations, centres, points, tracks):
         """([(cost, newest speed, values, graph)] from each start speed, best first, points)."""
-        up_imu = np.mean([s.accel_m_s2 for f in self.frames[1:] for s in f.segment.samples],
+        up_imu = np.mean([s.accel_m_s2 for f in self._used[1:] for s in f.segment.samples],
                          axis=0)
         R_world_b0 = gravity_aligned_rotation(self.R_body_imu @ up_imu)  # tilt: a first guess
         base = self._graph(pims, R_world_b0, tracks)
         self._projections = base.size() - 2 - len(pims)
-        n = len(self.frames)
+        n = len(self._used)
         solutions = []
         for speed, R_accel in itertools.product(_START_SPEEDS_M_S, (None, R_world_b0)):
             scale = min(speed, self.backend.max_speed_m_s) * self.span_s / max(
@@ -221,7 +248,7 @@ class InertialAligner:
         for k, pim in enumerate(pims):
             graph.add(gtsam.CombinedImuFactor(X(k), V(k), X(k + 1), V(k + 1), B(k), B(k + 1),
                                               pim))
-        for k, frame in enumerate(self.frames):
+        for k, frame in enumerate(self._used):
             tracked = frame.tracked
             noise = gtsam.noiseModel.Robust.Create(
                 gtsam.noiseModel.mEstimator.Huber.Create(self.huber_k),
@@ -243,7 +270,7 @@ class InertialAligner:
         synthetic turning drive only the first found the truth's valley; on the simulated
         day drive the first failed to converge from every speed in some windows.
         """
-        n = len(self.frames)
+        n = len(self._used)
         body = [scale * centres[k] + self.t_bc - rotations[k] @ self.t_bc for k in range(n)]
         if R_accel is None:
             velocities, gravity = _fit_imu(body, rotations, pims)
@@ -251,7 +278,7 @@ class InertialAligner:
         else:
             R = R_accel
             velocities = [(body[min(k + 1, n - 1)] - body[max(k - 1, 0)]) / (
-                (self.frames[min(k + 1, n - 1)].t_ns - self.frames[max(k - 1, 0)].t_ns)
+                (self._used[min(k + 1, n - 1)].t_ns - self._used[max(k - 1, 0)].t_ns)
                 * 1e-9) for k in range(n)]
         values = gtsam.Values()
         for k in range(n):
@@ -285,38 +312,45 @@ class InertialAligner:
         cost, speed, result, graph = solutions[0]
         rival = next(((c, s) for c, s, _, _ in solutions[1:]
                       if abs(s - speed) > _SAME_SPEED * max(speed, 1.0)), (np.nan, np.nan))
-        n = len(self.frames)
-        try:
-            velocity_cov, pose_cov, bias_cov = _marginals(graph, result,
-                                                          [V(n - 1), X(n - 1), B(n - 1)])
-        except np.linalg.LinAlgError:
-            LOG.debug('alignment over %.1f s: no marginals', self.span_s)
-            return None
-        velocity_sigma = float(np.sqrt(np.linalg.eigvalsh(velocity_cov).max()))
-        b = self.backend
-        pose = result.atPose3(X(n - 1))
-        bias = result.atConstantBias(B(n - 1))
-        R_world_body = gravity_aligned_rotation(pose.rotation().matrix().T @ [0.0, 0.0, 1.0])
-        velocity_body = pose.rotation().matrix().T @ result.atVector(V(n - 1))
-        tilt_sigma = float(np.sqrt(max(pose_cov[0, 0], pose_cov[1, 1])))
-        initial = InitialState(
-            R_world_body, R_world_body @ velocity_body, bias.gyroscope(), bias.accelerometer(),
-            False, max(_INFLATION * tilt_sigma, b.prior_roll_pitch_sigma_rad),
-            max(_INFLATION * velocity_sigma, b.prior_velocity_sigma_m_s),
-            max(_INFLATION * float(np.sqrt(np.diag(bias_cov)[3:].max())),
-                b.prior_gyro_bias_sigma_rad_s))
         agrees = self._agrees_with_last_try(result)
-        self.last = Alignment(initial, speed, velocity_sigma, cost, rival[1], rival[0], points,
-                              self.frames[-1].t_ns)
-        ok = (agrees and speed >= _MIN_SPEED_M_S
-              and velocity_sigma <= b.vi_align_max_velocity_sigma_m_s
-              and not rival[0] - cost < _SAME_COST
+        b = self.backend
+        n = len(self._used)
+        ok = (agrees and speed >= _MIN_SPEED_M_S and not rival[0] - cost < _SAME_COST
               and cost <= _MAX_COST_PER_PROJECTION * self._projections)
+        velocity_sigma, initial = np.nan, None
+        if ok:  # the marginals last: a QR of the whole window, a third of a try's time
+            try:
+                velocity_cov, pose_cov, bias_cov = _marginals(graph, result,
+                                                              [V(n - 1), X(n - 1), B(n - 1)])
+            except np.linalg.LinAlgError:
+                LOG.debug('alignment over %.1f s: no marginals', self.span_s)
+                return None
+            velocity_sigma = float(np.sqrt(np.linalg.eigvalsh(velocity_cov).max()))
+            ok = velocity_sigma <= b.vi_align_max_velocity_sigma_m_s
+            initial = self._initial_state(result, velocity_sigma, pose_cov, bias_cov)
+        self.last = Alignment(initial, speed, velocity_sigma, cost, rival[1], rival[0], points,
+                              self._used[-1].t_ns)
         LOG.info('alignment over %.1f s: speed %.2f m/s +- %.3f, cost %.1f (rival %.2f m/s at '
                  '%.1f), %d points, %s the last try: %s', self.span_s, speed, velocity_sigma,
                  cost, rival[1], rival[0], points, 'agrees with' if agrees else 'not as',
                  'taken' if ok else 'not yet')
         return initial if ok else None
+
+    def _initial_state(self, result, velocity_sigma, pose_cov, bias_cov):
+        """Return the newest frame's state of a solution, with inflated marginal sigmas."""
+        b = self.backend
+        n = len(self._used)
+        pose = result.atPose3(X(n - 1))
+        bias = result.atConstantBias(B(n - 1))
+        R_world_body = gravity_aligned_rotation(pose.rotation().matrix().T @ [0.0, 0.0, 1.0])
+        velocity_body = pose.rotation().matrix().T @ result.atVector(V(n - 1))
+        tilt_sigma = float(np.sqrt(max(pose_cov[0, 0], pose_cov[1, 1])))
+        return InitialState(
+            R_world_body, R_world_body @ velocity_body, bias.gyroscope(), bias.accelerometer(),
+            False, max(_INFLATION * tilt_sigma, b.prior_roll_pitch_sigma_rad),
+            max(_INFLATION * velocity_sigma, b.prior_velocity_sigma_m_s),
+            max(_INFLATION * float(np.sqrt(np.diag(bias_cov)[3:].max())),
+                b.prior_gyro_bias_sigma_rad_s))
 
     def _agrees_with_last_try(self, result):
         """
@@ -329,7 +363,7 @@ class InertialAligner:
         last = self.last
         if last is None:
             return False
-        k = next((k for k, f in enumerate(self.frames) if f.t_ns == last.t_ns), None)
+        k = next((k for k, f in enumerate(self._used) if f.t_ns == last.t_ns), None)
         if k is None:
             return False
         then = float(np.linalg.norm(result.atVector(V(k))))
@@ -394,11 +428,11 @@ def _marginals(graph, values, keys):
 
 
 def _perpendicular_basis(ray):
-    """Two unit vectors perpendicular to a unit ray (rows)."""
-    helper = np.array([1.0, 0, 0]) if abs(ray[0]) < 0.9 else np.array([0, 1.0, 0])
-    a = np.cross(ray, helper)
-    a /= np.linalg.norm(a)
-    return np.vstack([a, np.cross(ray, a)])
+    """Two unit vectors perpendicular to a unit ray (rows); crosses by hand (numpy's are slow)."""
+    x, y, z = ray
+    a = np.array([0.0, z, -y]) if abs(x) < 0.9 else np.array([-z, 0.0, x])  # ray x e_x or e_y
+    a /= np.sqrt(a @ a)
+    return np.vstack([a, [y * a[2] - z * a[1], z * a[0] - x * a[2], x * a[1] - y * a[0]]])
 
 
 def _structure(tracks, rotations, n):

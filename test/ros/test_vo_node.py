@@ -267,6 +267,42 @@ def test_feature_tracks_mono_sim_time(domain, collector):
     assert collector.diagnostics.get('camera') == 'monocular'
 
 
+def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
+    """
+    One camera from a moving start: the node aligns first, then goes on.
+
+    At half rate: an alignment try takes the estimator 0.2-0.9 s, and at 1x the node dropped
+    8-22 of the 80 frames of a shorter cut meanwhile (by design: the newest frame wins) and
+    aligned in one run of two. The alignment at 1x is issue 14's to make cheaper.
+    """
+    from brightvo_core.datasets.rosbag import write_from
+    from brightvo_core.evaluation.report import evaluate
+    from brightvo_core.runner import ground_truth_trajectory
+
+    night = ROOT / 'bags' / 'sim_night.mcap'
+    bag = write_from(night, tmp_path / 'cruise.mcap', 9.0)
+    _, truth, config, _ = reference(night, 'tracks', True)
+    node = NodeProcess(domain, {'frontend': 'tracks', 'image_transport': 'raw'},
+                       params_file=SIM_PARAMS)
+    try:
+        collector.wait_ready()
+        play(domain, bag, '--wait-for', LEFT_IMAGE_TOPICS[0], '/camera/camera_info',
+             '--exclude', RIGHT, '--raw', '--rate', '0.5')
+        settle(collector)
+        diagnostics = collector.diagnostics
+        assert diagnostics.get('camera') == 'monocular', diagnostics
+        assert diagnostics.get('pipeline alignments') == '1', sorted(diagnostics.items())
+        stamps = image_stamps(bag)
+        # like `brightvo run` on this cut: aligned 3.9 s in, 69 of 110 frames with a pose,
+        # 0.33 m
+        assert len(collector.odometry) >= 0.5 * len(stamps), diagnostics
+        ate = evaluate(odometry_trajectory(collector.odometry), ground_truth_trajectory(truth),
+                       config.evaluation)['ate_rmse_m']
+        assert ate < 1.0, (ate, diagnostics)
+    finally:
+        assert_clean_stop(node, signal.SIGINT)
+
+
 def test_bag_replayed_twice_resets_and_goes_on_and_reset_service_restarts(domain, collector):
     """/clock jumps back when the bag loops; ~/reset midway; odometry goes on after both."""
     node = NodeProcess(domain, {'use_sim_time': True}, params_file=SIM_PARAMS)

@@ -96,7 +96,7 @@ def test_structure_up_to_scale_matches_the_true_centres():
     _, position, _, yaw, _ = drive(8.0, 1.0, 0.2)
     rotations = [R_z(yaw[round(f.t_ns * 1e-6)]) for f in frames]
     rays = aligner()
-    rays.frames = frames
+    rays.frames = rays._used = frames
     structure = _structure(rays._observations(rotations), rotations, len(frames))
     assert structure is not None
     centres, _, tracks = structure
