@@ -227,3 +227,24 @@ def test_asking_for_no_topics_reads_nothing():
     with BagReader(bag) as reader:
         assert list(reader.messages([])) == [] and list(reader.raw_messages([])) == []
         assert next(iter(reader.messages(None))) is not None
+
+
+def test_write_from_cuts_the_start_and_keeps_what_describes_the_sensors(tmp_path):
+    from brightvo_core.datasets.rosbag import write_from
+
+    src = write_sample_bag(tmp_path / 'full.mcap')
+    cut_s = 1.25  # the bag starts at 0 (tf_static); images at 1.0 ... 1.4 s
+    dst = write_from(src, tmp_path / 'cut.mcap', cut_s)
+    cut_ns = int(cut_s * S)
+    with BagReader(dst) as reader:
+        stamps = {}
+        for topic, _, t_ns, _ in reader.raw_messages():
+            stamps.setdefault(topic, []).append(t_ns)
+    assert stamps['/camera/image_raw'] == [int(1.3 * S), int(1.4 * S)]
+    assert min(stamps['/imu']) == cut_ns and len(stamps['/imu']) == 25  # 100 Hz to 1.49 s
+    # latched: the sensor descriptions from before the cut come along, at the cut
+    assert stamps['/tf_static'] == [cut_ns]
+    assert min(stamps['/camera/camera_info']) == cut_ns
+    assert len(stamps['/camera/camera_info']) == 5
+    with pytest.raises(DatasetError, match='exists'):
+        write_from(src, dst, cut_s)
