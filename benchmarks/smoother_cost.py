@@ -15,12 +15,18 @@
 """
 Cost of the back end over a long drive, and whether it stays flat in sequence length.
 
-Simulates a long car drive (default 1000 s: 10,000 keyframes at 10 Hz, 200 Hz IMU) with the
-ground-truth-plus-noise front end of the tests, runs the fused pipeline, and prints the
-smoother's update time (median, p90, p99) over the first and the last 1,000 keyframes, their
-ratio, and the peak RSS at a quarter, half and all of the run. Run from the project root:
+Without ``--bag``: simulates a long car drive (default 1000 s: 10,000 keyframes at 10 Hz,
+200 Hz IMU) with the ground-truth-plus-noise front end of the tests, runs the fused
+pipeline, and prints the smoother's update time (median, p90, p99) over the first and the
+last 1,000 keyframes, their ratio, and the peak RSS at a quarter, half and all of the run.
+
+With ``--bag`` (a long drive from ``brightvo simulate --duration 1000``): runs it as
+``brightvo run`` does with ``--frontend`` (default tracks), and prints the same for each
+frame's whole cost (front end included) over its first and last 1,000 frames, and for the
+smoother's updates over its first and last 1,000 keyframes. Run from the project root:
 
     .venv/bin/python benchmarks/smoother_cost.py [--duration 1000]
+    .venv/bin/python benchmarks/smoother_cost.py --bag runs/long_day/sim.mcap [--mono]
 """
 
 import argparse
@@ -34,6 +40,8 @@ from brightvo_core.pipeline import VioPipeline
 from brightvo_core.types import ImuSample
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def main():
     # the ground-truth front end is a test helper: for tests and benchmarks, never the CLI
@@ -42,7 +50,13 @@ def main():
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=1000.0)
+    parser.add_argument('--bag', help='a long simulated drive: its real front end instead')
+    parser.add_argument('--frontend', default='tracks')
+    parser.add_argument('--mono', action='store_true')
+    parser.add_argument('--config', default=str(ROOT / 'config' / 'sim.yaml'))
     args = parser.parse_args()
+    if args.bag:
+        return over_bag(args)
     config = BrightVOConfig()
     start = time.perf_counter()
     drive = make_drive(config, args.duration, seed=11)
@@ -61,14 +75,41 @@ def main():
         if frames % (len(drive.frame_t_ns) // 4) == 0:
             rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
             print(f'  {frames} frames, {time.perf_counter() - start:.0f} s', flush=True)
-    update = np.array(pipeline.smoother.update_ms)
-    first, last = update[1:1001], update[-1000:]
-    for name, part in (('first 1000', first), ('last 1000', last), ('all', update)):
-        print(f'{name:>10}: median {np.median(part):.2f} ms, p90 {np.percentile(part, 90):.2f}'
-              f' ms, p99 {np.percentile(part, 99):.2f} ms')
-    print(f'ratio last/first median: {np.median(last) / np.median(first):.3f}')
+    report('smoother update', list(pipeline.smoother.update_ms)[1:])
     print('peak RSS at 1/4, 1/2, 3/4, 1: ' + ', '.join(f'{r:.0f} MB' for r in rss))
     print(f'resets: {pipeline.counters["resets"]}, recoveries: {pipeline.smoother.recoveries}')
+
+
+def report(what, values):
+    """Print median / p90 / p99 of the first and last 1,000 values, and the medians' ratio."""
+    values = np.asarray(values, float)
+    first, last = values[:1000], values[-1000:]
+    print(f'{what} ({len(values)} in all):')
+    for name, part in (('first 1000', first), ('last 1000', last), ('all', values)):
+        print(f'  {name:>10}: median {np.median(part):.2f} ms, p90 '
+              f'{np.percentile(part, 90):.2f} ms, p99 {np.percentile(part, 99):.2f} ms')
+    print(f'  ratio last/first median: {np.median(last) / np.median(first):.3f}')
+
+
+def over_bag(args):
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+
+    config = runner.bag_extrinsics(args.bag, load_config(args.config))
+    frontend = runner.make_frontend(args.frontend, args.bag, config, mono=args.mono)
+    start = time.perf_counter()
+    result = runner.run_pass(args.bag, config, frontend)
+    print(f'{args.bag}: {result.counters.get("frames", 0)} frames in '
+          f'{time.perf_counter() - start:.0f} s, {args.frontend}'
+          f'{" mono" if args.mono else ""}')
+    # StageTimings keeps the last 10,000 of each stage: a longer bag loses its first ones
+    report('whole frame', result.stage_ms['frame'][1:])
+    report('smoother, per keyframe', result.stage_ms['smoother'])
+    odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True) or {}
+    print(f'peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB; '
+          f'odometry ATE {odom.get("ate_rmse_m", float("nan")):.2f} m over '
+          f'{odom.get("path_length_m", float("nan")):.0f} m; resets '
+          f'{result.counters.get("resets", 0)}')
 
 
 if __name__ == '__main__':

@@ -153,6 +153,12 @@ class VioPipeline:
         estimate gives the previous frame's too (where the estimate begins: KITTI's devkit
         wants one pose per image, the first one included).
         """
+        start = time.perf_counter()
+        states = self._add_image(frame)
+        self.timings.record('frame', start)  # everything a frame costs, front end included
+        return states
+
+    def _add_image(self, frame):
         previous = self._previous
         if previous is not None and frame.t_ns <= previous.t_ns:
             self.reset(f'time went backwards ({previous.t_ns} -> {frame.t_ns} ns)')

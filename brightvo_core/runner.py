@@ -64,6 +64,8 @@ class RunResult:
     frames_per_s: float
     interrupted: bool = False
     frontend: str = ''  # the one that ran: 'stereo', 'geometric' (monocular), 'brightvo'
+    # each stage's recent durations in ms, in order (the last 10,000: see StageTimings)
+    stage_ms: dict = dataclasses.field(default_factory=dict)
 
 
 def bag_extrinsics(path, config):
@@ -228,9 +230,11 @@ def run_pass(path, config, frontend, progress=None):
     counters.update({f'sync {k}': v for k, v in sync.counters.items()})
     counters.update(pipeline.gnss.counters)
     counters['bad messages skipped'] = skipped
-    return RunResult(config.backend.mode, states, truth, counters, pipeline.timings.summary(),
+    timings = pipeline.timings
+    return RunResult(config.backend.mode, states, truth, counters, timings.summary(),
                      counters.get('frames', 0) / max(elapsed, 1e-9), interrupted,
-                     getattr(frontend, 'name', ''))
+                     getattr(frontend, 'name', ''),
+                     {stage: timings.values(stage) for stage in timings.summary()})
 
 
 def deliver(pipeline, released):

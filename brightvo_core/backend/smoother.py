@@ -24,6 +24,7 @@ replace the pairwise relative pose as the visual measurement. States older than 
 marginalised, so cost and memory stay flat in sequence length.
 """
 
+import collections
 from dataclasses import dataclass
 import logging
 import time
@@ -50,6 +51,7 @@ _UNKNOWN_VARIANCE = 1e6
 _MIN_DIRECTION_LENGTH_M = 0.5
 _DIRECTION_FLOOR_M = 0.01
 _RECOVERY_INFLATION = 10.0
+_UPDATE_HISTORY = 10_000
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,9 @@ class SlidingWindowSmoother:
         self._smoother = None
         self._last = None
         self._T_odom_body = None  # survives resets: odom continues where it was
-        self.update_ms = []
+        # recent update times (bounded: a list grew by one float a keyframe for as long as
+        # the node ran)
+        self.update_ms = collections.deque(maxlen=_UPDATE_HISTORY)
         self.recoveries = 0
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
