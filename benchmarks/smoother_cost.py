@@ -110,6 +110,9 @@ def over_bag(args):
           f'odometry ATE {odom.get("ate_rmse_m", float("nan")):.2f} m over '
           f'{odom.get("path_length_m", float("nan")):.0f} m; resets '
           f'{result.counters.get("resets", 0)}')
+    for name, count in sorted(result.counters.items()):
+        if name.startswith('reset: ') or 'without' in name:
+            print(f'  {name}: {count}')
 
 
 if __name__ == '__main__':
