@@ -40,10 +40,9 @@ import numpy as np
 LOG = logging.getLogger(__name__)
 _TIMING_HISTORY = 10_000
 _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zero motion is real
-# tracks that moved this far between two frames (0.12 px at the simulator's 230 px focal
-# length) moved: on the simulated day drive, standing frames move 0.03 px (median), the car
-# pulling away at 1.1 m/s 0.37 px; the 0.46 px used before took that for a stop, and one
-# camera ended 15 m off
+# tracks that moved this far between two frames (0.3 px at the simulator's 230 px focal
+# length) moved: standing frames move 0.03 px (median) by day and 0.15-0.2 px at night, the
+# car pulling away at 1.1 m/s 0.37 px by day and 0.55 px at night
 _MOVING_PARALLAX_RAD = 0.0013
 _ALIGN_IMU_WAIT_S = 1.0
 

@@ -70,6 +70,7 @@ _START_TILT_SIGMA_RAD = 0.3
 _START_GYRO_BIAS_SIGMA_RAD_S = 0.05
 # marginals assume the model is exact; the tracks' errors are not white
 _INFLATION = 2.0
+_KEY_DIMS = {'x': 6, 'v': 3, 'b': 6, 'l': 3}  # tangent size of each kind of variable
 
 
 @dataclass(frozen=True)
@@ -410,13 +411,11 @@ def _marginals(graph, values, keys):
     for key in keys:
         ordering.push_back(key)
     A, _ = graph.linearize(values).jacobian(ordering)
-    dims = [values.atVector(k).size if gtsam.Symbol(k).chr() == ord('v') else
-            (6 if gtsam.Symbol(k).chr() in (ord('x'), ord('b')) else 3) for k in keys]
-    tail = sum(dims)
-    R = np.linalg.qr(A, mode='r')
-    R_tail = R[-tail:, -tail:] if R.shape[0] >= A.shape[1] else None
-    if R_tail is None:
+    if A.shape[0] < A.shape[1]:
         raise np.linalg.LinAlgError('fewer rows than unknowns')
+    dims = [_KEY_DIMS[chr(gtsam.Symbol(key).chr())] for key in keys]
+    tail = sum(dims)
+    R_tail = np.linalg.qr(A, mode='r')[-tail:, -tail:]
     cov = np.linalg.inv(R_tail.T @ R_tail)
     if not np.all(np.isfinite(cov)):
         raise np.linalg.LinAlgError('singular marginal')
