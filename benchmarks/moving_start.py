@@ -15,6 +15,8 @@
 """
 Starts while driving: each bag cut at several offsets, run with `tracks` + IMU.
 
+`--frontend hybrid` runs the tracks with the network instead (its speed needs no alignment).
+
 Per (bag, offset, cameras) it prints the published odometry's ATE (SE(3) aligned, m and %
 of the path), how long after the cut the first estimate came, the first speed against the
 truth's, and with one camera the visual-inertial alignment's tries and their median time;
@@ -39,10 +41,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_one(bag, mono, config):
+def run_one(bag, mono, config, frontend='tracks'):
     config = runner.bag_extrinsics(bag, config)
     result = runner.run_pass(bag, config,
-                             runner.make_frontend('tracks', bag, config, mono=mono))
+                             runner.make_frontend(frontend, bag, config, mono=mono))
     odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True) or {}
     truth = {s.t_ns: s for s in result.ground_truth}
     row = {'ate_m': odom.get('ate_rmse_m', float('nan')),
@@ -66,6 +68,8 @@ def main():
                                                       str(ROOT / 'bags' / 'sim_night.mcap')])
     parser.add_argument('--offsets', default='0,3,6,9,12')
     parser.add_argument('--config', default=str(ROOT / 'config' / 'sim.yaml'))
+    parser.add_argument('--frontend', default='tracks', choices=('tracks', 'hybrid'),
+                        help='hybrid: the network gives the speed, no alignment needed')
     parser.add_argument('--compare', action='store_true',
                         help='also one camera with the alignment off')
     parser.add_argument('--out', default=str(ROOT / 'runs' / 'moving_start'))
@@ -86,7 +90,7 @@ def main():
                 cut = write_from(bag, Path(tmp) / f'{Path(bag).stem}_{offset:g}.mcap', offset)
                 for name, mono, cfg in variants:
                     row = {'bag': Path(bag).name, 'offset_s': offset, 'cameras': name,
-                           **run_one(cut, mono, cfg)}
+                           **run_one(cut, mono, cfg, args.frontend)}
                     rows.append(row)
                     print(f"{row['bag']:>16} +{offset:4.1f} s {name:>18}: ATE "
                           f"{row['ate_m']:7.3f} m ({row['ate_pct']:5.2f} %), first after "
@@ -96,11 +100,11 @@ def main():
                           f"tries {row['alignment_tries']} of median "
                           f"{row['alignment_median_ms']:.0f} ms", flush=True)
     (out / 'moving_start.json').write_text(json.dumps(rows, indent=1))
-    plot(rows, out / 'moving_start.png')
+    plot(rows, out / 'moving_start.png', args.frontend)
     print(f'wrote {out / "moving_start.json"} and {out / "moving_start.png"}')
 
 
-def plot(rows, path):
+def plot(rows, path, frontend):
     import matplotlib
 
     matplotlib.use('Agg')
@@ -114,7 +118,7 @@ def plot(rows, path):
     ax.set_yscale('log')
     ax.set_xlabel('start, s into the drive')
     ax.set_ylabel('odometry ATE, m')
-    ax.set_title('Starting while driving (tracks + IMU)')
+    ax.set_title(f'Starting while driving ({frontend} + IMU)')
     ax.legend(fontsize=7)
     ax.grid(True, which='both', alpha=0.3)
     fig.tight_layout()

@@ -80,6 +80,28 @@ def relative_transform(T_w_a, T_w_b):
     return invert_transform(T_w_a) @ np.asarray(T_w_b, dtype=float)
 
 
+def adjoint_rot_trans(T):
+    """6x6 adjoint of a transform in GTSAM's [rotation, translation] tangent order."""
+    T = np.asarray(T, dtype=float)
+    R = T[:3, :3]
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = Ad[3:, 3:] = R
+    Ad[3:, :3] = skew(T[:3, 3]) @ R
+    return Ad
+
+
+def compose_with_covariance(T_a_b, cov_a_b, T_b_c, cov_b_c):
+    """
+    T_a_c = T_a_b T_b_c and its covariance, the two motions independent.
+
+    Right perturbations ([rotation, translation] order): T exp(xi). The first motion's error
+    moves through T_b_c into the tangent at T_a_c: xi_ac = Ad(T_b_c^-1) xi_ab + xi_bc.
+    """
+    Ad = adjoint_rot_trans(invert_transform(T_b_c))
+    return (np.asarray(T_a_b, float) @ np.asarray(T_b_c, float),
+            Ad @ np.asarray(cov_a_b, float) @ Ad.T + np.asarray(cov_b_c, float))
+
+
 def quat_xyzw_to_wxyz(q_xyzw):
     """Reorder a quaternion (or an Nx4 array of them) from ROS xyzw to wxyz."""
     q = np.asarray(q_xyzw, dtype=float)

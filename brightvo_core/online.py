@@ -255,7 +255,8 @@ class OnlineEstimator:
         status = dict(counters)
         # the worker changes these meanwhile: dict() copies each in one step (under the GIL)
         for prefix, source in (('pipeline', self.pipeline.counters),
-                               ('imu', self.pipeline.imu.counts), ('sync', self.sync.counters)):
+                               ('imu', self.pipeline.imu.counts), ('sync', self.sync.counters),
+                               ('frontend', getattr(self.pipeline.frontend, 'counters', {}))):
             status.update({f'{prefix} {k}': v for k, v in dict(source).items()})
         if latency:
             status['latency median ms'] = latency[len(latency) // 2]

@@ -100,6 +100,8 @@ class VioPipeline:
         # a front end that keeps feature tracks: they become landmarks in the window
         self._tracks = getattr(self.frontend, 'tracks', None)
         self._keyframe_cue = getattr(self.frontend, 'keyframe_cue', None)
+        # a hybrid front end: the network's pose of the same pair, a factor of its own
+        self._network_pose = getattr(self.frontend, 'network_pose', None)
         if self._tracks is not None:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam))
@@ -117,6 +119,7 @@ class VioPipeline:
         self._last_vo_ns = None
         self._still_since_ns = None
         self._accel_at_rest = None
+        self._moving_before_start = False
         self.gnss = GnssAligner(config.backend, config.extrinsics.body_gnss_xyz_m)
 
     @property
@@ -143,6 +146,7 @@ class VioPipeline:
             self._aligner.clear()
         self._init_ns = None
         self._last_vo_ns = None
+        self._moving_before_start = False
 
     def add_image(self, frame):
         """
@@ -243,10 +247,14 @@ class VioPipeline:
         window_ns = int(b.init_window_s * 1e9)
         samples = self.imu.window(previous.t_ns - window_ns, previous.t_ns)
         vo_velocity = None
-        if relative is not None and relative.metric:
-            T_body, _ = self.smoother.body_motion(relative)
+        metric = self._metric_motion(relative)
+        if metric is not None:
+            T_body, _ = self.smoother.body_motion(metric)
             vo_velocity = T_body[:3, 3] / ((frame.t_ns - previous.t_ns) * 1e-9)
-        moving = self._camera_moving(relative)
+        # a pair seen moving while the IMU had not spoken yet still counts: a car pulling away
+        # at 1 m/s moves tracks about the threshold, so the next pair may fall just under it
+        moving = self._moving_before_start = (self._camera_moving(relative)
+                                              or self._moving_before_start)
         if self._aligning(samples, moving):
             states = self._aligned_start(previous, frame)  # the tracks, not the pair's pose
             if states is not None:
@@ -263,6 +271,12 @@ class VioPipeline:
         first = self._seed(previous, init, 'still' if init.still else 'moving')
         state = self._track(previous, frame, relative)
         return [first] if state is None else [first, state]
+
+    def _metric_motion(self, relative):
+        """Return the pair's motion with its length: the front end's, else the network's."""
+        if relative is not None and relative.metric:
+            return relative
+        return self._network_pose() if self._network_pose else None
 
     def _aligning(self, samples, moving):
         """Whether this start goes through the visual-inertial alignment (one camera, moving)."""
@@ -288,6 +302,7 @@ class VioPipeline:
         """Start the smoother at a frame from an InitialState; returns the first estimate."""
         first = self.smoother.initialise(frame.t_ns, init)
         self._init_ns = frame.t_ns
+        self._moving_before_start = False
         self.counters['initialisations'] += 1
         LOG.info('initialised at %d ns (%s start)', frame.t_ns, kind)
         return first
@@ -352,8 +367,10 @@ class VioPipeline:
 
     def _track(self, previous, frame, relative):
         segment = self._imu_segment(previous.t_ns, frame.t_ns)
+        network = self._network_pose() if self._network_pose else None
         if relative is not None and not relative.metric and segment is None:
-            relative = None  # a direction needs the IMU for its length: treat as a VO gap
+            # a direction needs the IMU for its length: a VO gap, unless the network measured
+            relative, network = network, None
         if segment is None and relative is None:
             if self._last_vo_ns is None or (
                     frame.t_ns - self._last_vo_ns > self.config.backend.max_imu_only_s * 1e9):
@@ -371,9 +388,9 @@ class VioPipeline:
         gnss = self.gnss.measurements(last.index + 1, frame.t_ns, last)
         start = time.perf_counter()
         try:
-            recovered = self.smoother.add_keyframe(frame.t_ns, segment, relative, still,
-                                                   settled, gnss,
-                                                   self._tracks() if self._tracks else None)
+            recovered = self.smoother.add_keyframe(
+                frame.t_ns, segment, relative, still, settled, gnss,
+                self._tracks() if self._tracks else None, network)
         except EstimatorError as err:
             self.reset(str(err).splitlines()[0])
             return None

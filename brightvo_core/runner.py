@@ -152,13 +152,14 @@ def make_frontend(name, path, config, checkpoint=None, mono=False):
     if name not in FRONTENDS:
         raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
     topics = config.topics
-    geometric = name in ('geometric', 'tracks')
+    geometric = name in ('geometric', 'tracks', 'hybrid')
     left = camera_intrinsics(path, topics.camera_info, required=geometric)
     right = (None if mono or not geometric else
              camera_intrinsics(path, topics.right_camera_info, required=False))
     T_left_right = (camera_extrinsics(path, topics.tf_static, left.frame_id, right.frame_id)
                     if right is not None and right.baseline_m <= 0 else None)
-    network = _network_frontend(config.network, checkpoint) if name == 'brightvo' else None
+    network = (_network_frontend(config.network, checkpoint) if name in ('brightvo', 'hybrid')
+               else None)
     return build_frontend(name, left, right, T_left_right, network)
 
 
@@ -229,6 +230,7 @@ def run_pass(path, config, frontend, progress=None):
     counters.update({f'imu {k}': v for k, v in pipeline.imu.counts.items()})
     counters.update({f'sync {k}': v for k, v in sync.counters.items()})
     counters.update(pipeline.gnss.counters)
+    counters.update({f'frontend {k}': v for k, v in getattr(frontend, 'counters', {}).items()})
     counters['bad messages skipped'] = skipped
     timings = pipeline.timings
     return RunResult(config.backend.mode, states, truth, counters, timings.summary(),

@@ -38,6 +38,8 @@ _LK_LEVELS = 3
 _STEREO_WINDOW = (21, 11)  # rectified: a match lies on the same row
 _MIN_RANSAC_POINTS = 15
 _MIN_RANSAC_FLOW_PX = 1.0  # below this the epipolar geometry is undetermined: FB check only
+_BLOCK = 7  # corner detection's window
+_NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,13 @@ class TrackerConfig:
     ransac_threshold_px: float = 1.0
     stereo_max_row_error_px: float = 1.0
     stereo_min_disparity_px: float = 0.5
+    # a corner's structure-tensor minimum eigenvalue over the image's noise variance must
+    # reach this (0: off). Corners of pure sensor noise through the enhancer reach 0.0004-0.0013
+    # (median 0.0006); by day real corners have a median of 0.008. Off by default: at 0.0015
+    # the tracks last longer and stereo + IMU improved (60 s drives: day 0.36 -> 0.30 m, night
+    # 0.88 -> 0.75 m), but it also drops weak real texture near the car, and one camera lost
+    # scale after moving starts (the day bag cut 6 s in: 0.66 -> 6.5 m)
+    noise_floor: float = 0.0
 
 
 def darkness(image, dark_level):
@@ -204,8 +213,8 @@ class FeatureTracker:
         mask = np.full(image.shape[:2], 255, np.uint8)
         for x, y in np.rint(self._raw).astype(int).tolist():
             cv2.circle(mask, (x, y), c.min_distance_px, 0, -1)
-        corners = cv2.goodFeaturesToTrack(image, 3 * need, c.quality_level, c.min_distance_px,
-                                          mask=mask, blockSize=7)
+        corners = cv2.goodFeaturesToTrack(image, 3 * need, self._quality_level(image),
+                                          c.min_distance_px, mask=mask, blockSize=_BLOCK)
         if corners is None:
             return
         chosen = self._spread(corners.reshape(-1, 2), image.shape[:2], need)
@@ -216,6 +225,25 @@ class FeatureTracker:
         self._next_id += n
         counts['new'] = n
         self.counters['detected'] += n
+
+    def _quality_level(self, image):
+        """
+        Return goodFeaturesToTrack's relative quality level, raised above the image's noise.
+
+        Its quality is relative to the strongest corner, so in a frame of sensor noise (no
+        light: only the headlights' patch) it picks noise; the floor is absolute, in units of
+        the noise variance (Immerkaer's estimate: a Laplacian-difference kernel).
+        """
+        c = self.config
+        if c.noise_floor <= 0:
+            return c.quality_level
+        eigen = cv2.cornerMinEigenVal(image, _BLOCK, 3)
+        sigma = np.sqrt(np.pi / 2) / 6 * np.mean(np.abs(
+            cv2.filter2D(image.astype(np.float32), -1, _NOISE_KERNEL)[1:-1, 1:-1]))
+        strongest = float(eigen.max())
+        if strongest <= 0:
+            return c.quality_level
+        return float(np.clip(c.noise_floor * sigma ** 2 / strongest, c.quality_level, 1.0))
 
     def _spread(self, corners, shape, need):
         """Up to ``need`` corners (strongest first), filling the cells with fewest tracks first."""

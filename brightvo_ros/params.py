@@ -49,7 +49,8 @@ NODE_DESCRIPTIONS = {
     'publish_tf': 'broadcast odom_frame -> base_frame (false when robot_localization fuses us)',
     'frontend': 'front end: geometric (classical pairwise, stereo when a right camera '
                 'exists), tracks (feature tracks as landmarks in the smoother, stereo when a '
-                'right camera exists) or brightvo (the network; network.* parameters)',
+                'right camera exists), brightvo (the network; network.* parameters) or hybrid '
+                '(tracks and the network, each pose its own factor)',
     'path_max_length': 'poses kept in the published nav_msgs/Path',
     'extrinsics_from_tf': 'look up base_frame -> camera / IMU frames in TF once at start; '
                           'false: use the extrinsics.* parameters',

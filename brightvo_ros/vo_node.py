@@ -73,9 +73,10 @@ class VoNode(Node):
         self.estimator = None
         self.counters = collections.Counter()
         # the network loads (and warms up) here, so the first frames are not the slow ones
-        self.network = self._load_network() if self.options.frontend == 'brightvo' else None
-        # the network is monocular: a right camera on the bus is not its input
-        self.stereo_wanted = self.options.stereo and self.network is None
+        self.network = (self._load_network() if self.options.frontend in ('brightvo', 'hybrid')
+                        else None)
+        # the network alone is monocular: a right camera on the bus is not its input
+        self.stereo_wanted = self.options.stereo and self.options.frontend != 'brightvo'
         self._lock = threading.Lock()
         self._path = collections.deque(maxlen=self.options.path_max_length)  # PoseStamped
         self._last_stamp_ns = None

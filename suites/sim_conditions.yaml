@@ -13,6 +13,7 @@ sequences:
 configurations:
   - {name: geometric+imu, frontend: geometric}
   - {name: tracks+imu, frontend: tracks}
+  - {name: hybrid+imu, frontend: hybrid}
   - {name: geometric, frontend: geometric, imu: false}
   - {name: imu, frontend: none}
   - {name: brightvo+imu, frontend: brightvo}

@@ -68,6 +68,12 @@ class LandmarkConfig:
     # with fewer observations than this in a keyframe, the front end's pairwise pose is the
     # visual measurement of that keyframe instead
     min_observations: int = 12
+    # a stereo depth starts a point only on a track followed this many frames (a younger one
+    # waits like a single camera's, for parallax). Corners of sensor noise (a frame lit only by
+    # headlights) pass forward-backward and RANSAC by chance now and then (35 of 250 a frame
+    # at midnight) but seldom twice, and their stereo depths are random. Hybrid stereo + IMU
+    # at midnight: 348 m ATE with 0, 94 m with 1, 19.5 m with 2
+    min_track_age: int = 2
 
 
 class LandmarkWindow:
@@ -136,14 +142,17 @@ class LandmarkWindow:
                            self._robust(gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
         factors, values, seen = [], gtsam.Values(), []
         new = []
-        for track_id, (u, v), right_u in zip(tracked.ids.tolist(), tracked.points,
-                                             tracked.right_x, strict=True):
+        for track_id, (u, v), right_u, age in zip(tracked.ids.tolist(), tracked.points,
+                                                  tracked.right_x, tracked.ages.tolist(),
+                                                  strict=True):
             if track_id in self._ended:
                 continue
             stereo = self.baseline_m > 0 and np.isfinite(right_u) and (
                 u - right_u >= self.config.min_disparity_px)
             right_u = right_u if stereo else None
             if track_id not in self._points:
+                if age < self.config.min_track_age:
+                    right_u = None  # its stereo depth may be noise's: it waits as one camera's
                 new.append((track_id, u, v, right_u))
             elif self._consistent(track_id, u, v, T_world_cam, sigma):
                 factors.append(self._factor(index, track_id, u, v, right_u))

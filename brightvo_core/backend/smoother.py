@@ -179,7 +179,7 @@ class SlidingWindowSmoother:
         return T_body, cov
 
     def add_keyframe(self, t_ns, imu_segment=None, relative_pose=None, still=False,
-                     settled=False, gnss=None, tracks=None):
+                     settled=False, gnss=None, tracks=None, network_pose=None):
         """
         Add keyframe k after the last one and optimise; read it back with ``estimate``.
 
@@ -188,10 +188,11 @@ class SlidingWindowSmoother:
         position, 3x3 covariance) triples in the smoother's frame, for this keyframe or the
         previous one. ``tracks``: (previous, current) TrackedFrame of the two keyframes, for
         the landmark window (then the relative pose is a factor only without IMU or while few
-        landmarks are seen; otherwise it is just the starting guess). At least one of
-        imu_segment and
-        relative_pose must be given. A failed update re-seeds
-        the window at the predicted state with inflated uncertainty; then this returns True.
+        landmarks are seen; otherwise it is just the starting guess). ``network_pose``: a
+        second, metric relative pose of the same pair from another sensor model (the hybrid
+        front end's network), always a factor of its own. At least one of imu_segment,
+        relative_pose and network_pose must be given. A failed update re-seeds the window at
+        the predicted state with inflated uncertainty; then this returns True.
         """
         last = self._last
         k, dt_s = last.index + 1, (t_ns - last.t_ns) * 1e-9
@@ -209,22 +210,18 @@ class SlidingWindowSmoother:
                                                       noise.bias_walk(self.imu_config, dt_s)))
         if relative_pose is not None and not relative_pose.metric and pim is None:
             relative_pose = None  # a direction without IMU to scale it cannot place X(k)
-        between = None
-        if relative_pose is not None:
-            if relative_pose.metric:
-                T_body, cov_body = self.body_motion(relative_pose)
-            else:
-                T_predicted = invert_transform(last.nav.pose().matrix()) @ pose.matrix()
-                T_body, cov_body = self.direction_only_motion(relative_pose, T_predicted)
-            between = gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
-                                               noise.pose_from_covariance(
-                                                   cov_body, self.backend.vo_min_sigma))
-            if pim is None:
-                pose = last.nav.pose().compose(gtsam.Pose3(T_body))
-                velocity = (pose.translation() - last.nav.position()) / max(dt_s, 1e-6)
-                graph.add(gtsam.PriorFactorVector(V(k), velocity, noise.unconstrained_velocity()))
-        if pim is None and relative_pose is None:
-            raise ValueError('a keyframe needs IMU or a relative pose')
+        between = self._between(k, relative_pose, None if pim is None else pose)
+        second = self._between(k, network_pose, None)
+        if second is not None:
+            graph.add(second[0])
+        if pim is None:
+            motions = [m for m in (between, second) if m is not None]
+            if not motions:
+                raise ValueError('a keyframe needs IMU or a relative pose')
+            pose = last.nav.pose().compose(gtsam.Pose3(motions[0][1]))
+            velocity = (pose.translation() - last.nav.position()) / max(dt_s, 1e-6)
+            graph.add(gtsam.PriorFactorVector(V(k), velocity, noise.unconstrained_velocity()))
+        between = None if between is None else between[0]
         seen = self._landmark_measurements(k, t_ns, tracks, pose)
         # with few landmark observations (the first keyframes, a dark stretch) the pairwise
         # pose is the visual measurement: the same pixels, only one of the two in the graph.
@@ -267,6 +264,24 @@ class SlidingWindowSmoother:
                 raise EstimatorError(f'smoother failed and could not re-seed: {again}') from err
             return True
         return False
+
+    def _between(self, k, relative_pose, predicted):
+        """
+        (BetweenFactorPose3 X(k-1) -> X(k), T_body) of a front end's pose, or None.
+
+        A direction-only pose takes its length from ``predicted`` (the IMU's pose of X(k)).
+        """
+        if relative_pose is None:
+            return None
+        if relative_pose.metric:
+            T_body, cov_body = self.body_motion(relative_pose)
+        else:
+            T_predicted = invert_transform(self._last.nav.pose().matrix()) @ predicted.matrix()
+            T_body, cov_body = self.direction_only_motion(relative_pose, T_predicted)
+        factor = gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
+                                          noise.pose_from_covariance(cov_body,
+                                                                     self.backend.vo_min_sigma))
+        return factor, T_body
 
     def _landmark_measurements(self, k, t_ns, tracks, pose):
         """

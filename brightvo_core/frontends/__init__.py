@@ -31,7 +31,7 @@ class RelativePoseEstimator(Protocol):
         """Return a RelativePose (covariance in [rot, trans] order) or None."""
 
 
-FRONTENDS = ('geometric', 'brightvo', 'tracks')
+FRONTENDS = ('geometric', 'brightvo', 'tracks', 'hybrid')
 
 
 def build_frontend(name, left, right=None, T_left_right=None, network=None):
@@ -43,6 +43,7 @@ def build_frontend(name, left, right=None, T_left_right=None, network=None):
     a right camera was left out). ``brightvo``: ``network`` (a NetworkFrontend) on the left
     camera's undistorted images (as they come without ``left``). ``tracks``: the geometric
     front end's cameras with feature tracks over many frames (landmarks in the smoother).
+    ``hybrid``: ``tracks`` and ``network`` on the left camera, each pose its own factor.
     """
     import logging
 
@@ -52,6 +53,11 @@ def build_frontend(name, left, right=None, T_left_right=None, network=None):
     log = logging.getLogger(__name__)
     if name == 'brightvo':
         return network if left is None else network.with_camera(Camera(left))
+    if name == 'hybrid':
+        from brightvo_core.frontends.hybrid import HybridFrontend
+
+        return HybridFrontend(build_frontend('tracks', left, right, T_left_right),
+                              build_frontend('brightvo', left, network=network))
     if name == 'tracks':
         from brightvo_core.frontends.tracks import TrackFrontend
 

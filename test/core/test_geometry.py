@@ -14,7 +14,9 @@
 
 from brightvo_core.errors import GeometryError
 from brightvo_core.geometry import (
+    adjoint_rot_trans,
     check_transform,
+    compose_with_covariance,
     covariance_gtsam_to_ros,
     covariance_ros_to_gtsam,
     invert_transform,
@@ -124,3 +126,35 @@ def test_covariance_order_matches_gtsam_pose3_tangent():
 def test_covariance_bad_shape():
     with pytest.raises(GeometryError):
         covariance_gtsam_to_ros(np.eye(3))
+
+
+def test_adjoint_is_gtsams():
+    gtsam = pytest.importorskip('gtsam')
+    T = make_transform(so3_exp([0.3, -0.2, 1.1]), [1.0, -2.0, 0.5])
+    np.testing.assert_allclose(adjoint_rot_trans(T), gtsam.Pose3(T).AdjointMap(), atol=1e-12)
+
+
+def test_composed_covariance_matches_sampled_motions():
+    """Two uncertain motions in a row: the composed covariance is what sampling gives."""
+    gtsam = pytest.importorskip('gtsam')
+    rng = np.random.default_rng(3)
+    T_ab = make_transform(so3_exp([0.05, 0.4, -0.1]), [2.0, 0.1, 0.3])
+    T_bc = make_transform(so3_exp([-0.2, 0.1, 0.3]), [1.5, -0.4, 0.2])
+    cov_ab = np.diag([4e-4, 1e-4, 9e-4, 0.04, 0.01, 0.02])
+    cov_bc = np.diag([1e-4, 4e-4, 1e-4, 0.01, 0.03, 0.01])
+    T_ac, cov_ac = compose_with_covariance(T_ab, cov_ab, T_bc, cov_bc)
+    np.testing.assert_allclose(T_ac, T_ab @ T_bc)
+
+    def perturbed(T, cov, n):
+        xi = rng.multivariate_normal(np.zeros(6), cov, n)
+        return [T @ gtsam.Pose3.Expmap(x).matrix() for x in xi]
+
+    n = 20_000
+    errors = np.array([gtsam.Pose3.Logmap(gtsam.Pose3(np.linalg.inv(T_ac) @ a @ b))
+                       for a, b in zip(perturbed(T_ab, cov_ab, n), perturbed(T_bc, cov_bc, n),
+                                       strict=True)])
+    sampled = np.cov(errors.T)
+    scale = np.sqrt(np.outer(np.diag(cov_ac), np.diag(cov_ac)))
+    # within sampling error (about 1 % of each variance at 20k samples), the rotation's
+    # effect on the translation included: without the adjoint the x-z terms are off by 2x
+    np.testing.assert_allclose(sampled / scale, cov_ac / scale, atol=0.04)

@@ -170,3 +170,32 @@ def test_a_degenerate_night_frame_does_not_stop_tracking():
                       reader.raw_messages(['/camera/image_raw/compressed']), 140)]
     assert len(frames) == 140
     assert min(len(f) for f in frames[120:]) > 50
+
+
+def test_sensor_noise_alone_gives_no_corners():
+    """
+    With the noise floor, a frame of the sensor's noise alone starts no tracks.
+
+    Texture under the same noise does. Without the floor the relative quality level picks the
+    strongest noise: 250 corners, some of whose tracks pass forward-backward and RANSAC by
+    chance.
+    """
+    from brightvo_core.types import CameraIntrinsics, ImageFrame
+    import cv2
+
+    camera = CameraIntrinsics(620, 188, 230.0, 230.0, 310.0, 94.0)
+    rng = np.random.default_rng(2)
+    noise = [rng.normal(0, 10, (188, 620)) for _ in range(2)]
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (188, 620)), (0, 0), 3) * 2 - 100
+
+    def tracked(config, background):
+        tracker = FeatureTracker(camera, config=config)
+        frames = [ImageFrame(i * 100_000_000,
+                             np.clip(20 + background + n, 0, 255).astype(np.uint8))
+                  for i, n in enumerate(noise)]
+        return [len(tracker.track(f)) for f in frames]
+
+    floor = TrackerConfig(noise_floor=0.0015)
+    assert tracked(floor, 0.0) == [0, 0]
+    assert min(tracked(None, 0.0)) > 200  # the default: off (TrackerConfig says why)
+    assert min(tracked(floor, texture)) > 100

@@ -267,6 +267,15 @@ def test_feature_tracks_mono_sim_time(domain, collector):
     assert collector.diagnostics.get('camera') == 'monocular'
 
 
+def test_hybrid_stereo(domain, collector):
+    # tracks and the network on the same frames: the network loads at start, the right
+    # camera is the tracks' (the network's own mode ignores it)
+    replay_and_check(domain, collector, 'hybrid stereo', frontend='hybrid',
+                     play_options=('--qos', 'best_effort'))
+    assert collector.diagnostics.get('camera') == 'stereo'
+    assert 'frontend frames the network carried' in collector.diagnostics
+
+
 def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     """
     One camera from a moving start: the node aligns first, then goes on.

@@ -47,7 +47,7 @@ def odometry_ate(bag, frontend, mono=False):
 
 
 @pytest.mark.parametrize('bag, mono, ratio', [
-    # measured: 0.161 vs 0.547 m (day, stereo), 0.534 vs 1.056 m (night, stereo),
+    # measured: 0.182 vs 0.547 m (day, stereo), 0.534 vs 1.056 m (night, stereo),
     # 0.223 vs 15.6 m (day, left camera only): with the IMU each time
     ('sim_day.mcap', False, 0.4), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.05)])
 def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
@@ -66,11 +66,24 @@ def test_the_window_stays_bounded():
     assert 0 < len(frontend.window) < 1500
 
 
-def frame(index, ids, points, right_x=None):
+def frame(index, ids, points, right_x=None, age=5):
+    # age: frames the tracks were followed before (old enough to start points, by default)
     points = np.asarray(points, float)
     right = np.full(len(ids), np.nan) if right_x is None else np.asarray(right_x, float)
     return TrackedFrame(index * 100_000_000, np.asarray(ids, np.int64), points, points, right,
-                        np.zeros(len(ids), np.int64))
+                        np.full(len(ids), age, np.int64))
+
+
+def test_a_point_starts_only_from_a_track_followed_for_two_frames():
+    """A stereo match of a corner just detected may be noise: its depth would be random."""
+    window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
+    for age in (0, 1):
+        factors, _, keys = window.observe(age, frame(age, [7], [[320.0, 240.0]], [300.0],
+                                                     age=age), np.eye(4))
+        assert factors == [] and keys == []
+    _, values, keys = window.observe(2, frame(2, [7], [[320.0, 240.0]], [300.0], age=2),
+                                     np.eye(4))
+    np.testing.assert_allclose(values.atPoint3(keys[0]), [0.0, 0.0, 10.0])
 
 
 def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
