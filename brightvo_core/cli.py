@@ -269,7 +269,7 @@ def add_run(sub):
     p.add_argument('--config', help='parameter YAML (e.g. config/sim.yaml)')
     p.add_argument('--frontend', choices=FRONTENDS, default='geometric',
                    help='front end (default geometric)')
-    p.add_argument('--checkpoint', help='network checkpoint for --frontend brightvo '
+    p.add_argument('--checkpoint', help='network checkpoint for --frontend brightvo or hybrid '
                    '(default: network.checkpoint, else the shipped demo checkpoint)')
     p.add_argument('--out', help='output folder (default runs/<bag name>)')
     p.add_argument('--no-compare', action='store_true',

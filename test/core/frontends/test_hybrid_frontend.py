@@ -114,3 +114,24 @@ def test_the_smoother_weighs_both_poses_by_their_covariance():
     state = smoother.estimate(EstimatorStatus.TRACKING)
     # inverse-variance weighting: (1 / 0.01 + 2 / 0.04) / (1 / 0.01 + 1 / 0.04) = 1.2 m
     assert state.T_world_body[0, 3] == pytest.approx(1.2, abs=0.01)
+
+
+def test_one_camera_without_imu_takes_the_scale_from_the_network():
+    """``tracks --mono`` has no scale without IMU; hybrid's network gives one (the VO pass)."""
+    import dataclasses
+    from pathlib import Path
+
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+    from brightvo_core.errors import EstimatorError
+
+    root = Path(__file__).resolve().parents[3]
+    bag = root / 'bags' / 'sim_day.mcap'
+    config = runner.bag_extrinsics(bag, load_config(root / 'config' / 'sim.yaml'))
+    config = dataclasses.replace(config, backend=dataclasses.replace(config.backend, mode='vo'))
+    with pytest.raises(EstimatorError, match='direction only'):
+        runner.run_pass(bag, config, runner.make_frontend('tracks', bag, config, mono=True))
+    result = runner.run_pass(bag, config, runner.make_frontend('hybrid', bag, config, mono=True))
+    metrics = runner.metrics_against(result.states, result.ground_truth, config)
+    # measured: 199 of 200 frames, 5.4 m over the 132 m drive (the network alone: 5.2 m)
+    assert len(result.states) >= 195 and metrics['ate_rmse_m'] < 8.0, metrics
