@@ -189,3 +189,23 @@ def test_max_wait_zero_turns_the_alignment_off_and_negative_is_refused(wait_s, o
     else:
         with pytest.raises(ConfigError, match='vi_align_max_wait_s'):
             backend.validate()
+
+
+def test_a_pull_away_seen_before_the_imu_spoke_is_not_taken_for_a_stop(tmp_path):
+    # 3 s into the day drive the car pulls away at 1.1 m/s. The first pair moves its tracks
+    # 0.39 px while the IMU has one sample (the start waits); with the tracker's noise floor
+    # the next pair moves 0.28 px, under the 0.3 px threshold: forgetting the first pair made
+    # this a still start (zero speed, 12.7 m ATE), remembering it aligns (measured 5.3 m)
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+    from brightvo_core.datasets.rosbag import write_from
+    from brightvo_core.frontends.tracks import TrackFrontend
+    from brightvo_core.tracking import TrackerConfig
+
+    bag = write_from(ROOT / 'bags' / 'sim_day.mcap', tmp_path / 'pull_away.mcap', 3.0)
+    config = runner.bag_extrinsics(bag, load_config(ROOT / 'config' / 'sim.yaml'))
+    pairwise = runner.make_frontend('tracks', bag, config, mono=True).pairwise
+    frontend = TrackFrontend(pairwise, TrackerConfig(noise_floor=0.0015))
+    result = runner.run_pass(bag, config, frontend)
+    assert result.counters.get('alignments') == 1, result.counters
+    assert np.linalg.norm(result.states[0].velocity_world_m_s) > 3.0
