@@ -276,6 +276,10 @@ class VioPipeline:
         """Return the pair's motion with its length: the front end's, else the network's."""
         if relative is not None and relative.metric:
             return relative
+        return self._network()
+
+    def _network(self):
+        """Return the hybrid front end's network pose of the pair (its own factor), or None."""
         return self._network_pose() if self._network_pose else None
 
     def _aligning(self, samples, moving):
@@ -367,7 +371,7 @@ class VioPipeline:
 
     def _track(self, previous, frame, relative):
         segment = self._imu_segment(previous.t_ns, frame.t_ns)
-        network = self._network_pose() if self._network_pose else None
+        network = self._network()
         if relative is not None and not relative.metric and segment is None:
             # a direction needs the IMU for its length: a VO gap, unless the network measured
             relative, network = network, None

@@ -41,7 +41,12 @@ from brightvo_core.evaluation.trajectory import (
     write_tum,
 )
 from brightvo_core.fileio import write_text_atomic
-from brightvo_core.frontends import build_frontend, FRONTENDS
+from brightvo_core.frontends import (
+    build_frontend,
+    FRONTENDS,
+    GEOMETRIC_FRONTENDS,
+    NETWORK_FRONTENDS,
+)
 from brightvo_core.frontends.stereo import StereoPairing
 from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.pipeline import VioPipeline
@@ -152,14 +157,13 @@ def make_frontend(name, path, config, checkpoint=None, mono=False):
     if name not in FRONTENDS:
         raise BrightVOError(f'unknown front end {name!r} (one of {", ".join(FRONTENDS)})')
     topics = config.topics
-    geometric = name in ('geometric', 'tracks', 'hybrid')
+    geometric = name in GEOMETRIC_FRONTENDS
     left = camera_intrinsics(path, topics.camera_info, required=geometric)
     right = (None if mono or not geometric else
              camera_intrinsics(path, topics.right_camera_info, required=False))
     T_left_right = (camera_extrinsics(path, topics.tf_static, left.frame_id, right.frame_id)
                     if right is not None and right.baseline_m <= 0 else None)
-    network = (_network_frontend(config.network, checkpoint) if name in ('brightvo', 'hybrid')
-               else None)
+    network = _network_frontend(config.network, checkpoint) if name in NETWORK_FRONTENDS else None
     return build_frontend(name, left, right, T_left_right, network)
 
 

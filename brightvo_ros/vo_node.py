@@ -31,6 +31,7 @@ import sys
 import threading
 
 from brightvo_core.errors import BrightVOError
+from brightvo_core.frontends import GEOMETRIC_FRONTENDS, NETWORK_FRONTENDS
 from brightvo_core.geometry import quat_xyzw_from_rotation
 from brightvo_core.intake import SensorIntake
 from brightvo_core.online import OnlineEstimator
@@ -73,10 +74,10 @@ class VoNode(Node):
         self.estimator = None
         self.counters = collections.Counter()
         # the network loads (and warms up) here, so the first frames are not the slow ones
-        self.network = (self._load_network() if self.options.frontend in ('brightvo', 'hybrid')
+        self.network = (self._load_network() if self.options.frontend in NETWORK_FRONTENDS
                         else None)
         # the network alone is monocular: a right camera on the bus is not its input
-        self.stereo_wanted = self.options.stereo and self.options.frontend != 'brightvo'
+        self.stereo_wanted = self.options.stereo and self.options.frontend in GEOMETRIC_FRONTENDS
         self._lock = threading.Lock()
         self._path = collections.deque(maxlen=self.options.path_max_length)  # PoseStamped
         self._last_stamp_ns = None

@@ -32,6 +32,10 @@ class RelativePoseEstimator(Protocol):
 
 
 FRONTENDS = ('geometric', 'brightvo', 'tracks', 'hybrid')
+# those with classical geometry (they need the CameraInfo and use a right camera), and those
+# that run the network (it loads before the first frame)
+GEOMETRIC_FRONTENDS = ('geometric', 'tracks', 'hybrid')
+NETWORK_FRONTENDS = ('brightvo', 'hybrid')
 
 
 def build_frontend(name, left, right=None, T_left_right=None, network=None):
