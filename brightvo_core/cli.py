@@ -159,7 +159,7 @@ def cmd_simulate(args):
                           gnss_hz=args.gnss_hz, imu_offset_ms=args.imu_offset_ms,
                           imu_jitter_ms=args.imu_jitter_ms, stereo=not args.mono,
                           distortion=tuple(args.distortion or ()), drop_fraction=args.drop,
-                          reorder_ms=args.reorder_ms).validate()
+                          reorder_ms=args.reorder_ms, depth=args.depth).validate()
     total = int(spec.duration_s * spec.camera_hz)
     with tqdm(total=total, unit='frame', desc=f'simulate {spec.condition}') as bar:
         summary = simulate(spec, args.out, progress=lambda n: bar.update(n - bar.n),
@@ -195,6 +195,9 @@ def add_simulate(sub):
     p.add_argument('--reorder-ms', type=float, default=0.0, metavar='MS',
                    help='messages arrive up to MS late, out of stamp order (fault)')
     p.add_argument('--mono', action='store_true', help='the left camera only')
+    p.add_argument('--depth', action='store_true',
+                   help='also write the true depth of the left camera (depth_0/, uint16 m x 256; '
+                        'training targets)')
     p.add_argument('--gnss-hz', type=float, default=0.0,
                    help='also write NavSatFix at this rate (0.5 m noise; default off)')
     p.add_argument('--out', required=True, help='output folder')
@@ -372,7 +375,7 @@ def cmd_train(args):
                         image_width=args.width)
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          augment=args.augment, max_steps_per_epoch=args.max_steps_per_epoch,
-                         nll_beta=args.nll_beta,
+                         nll_beta=args.nll_beta, flow_weight=args.flow_weight,
                          seed=args.seed, workers=args.workers)
     best = train(model, args.train, args.val or [], args.out, config, pretrained=args.pretrained,
                  resume=args.resume, device=args.device)
@@ -403,6 +406,9 @@ def add_train(sub):
     p.add_argument('--lr', type=float, default=d.lr)
     p.add_argument('--nll-beta', type=float, default=d.nll_beta,
                    help='beta-NLL weight exponent (0: plain Gaussian NLL)')
+    p.add_argument('--flow-weight', type=float, default=d.flow_weight,
+                   help='weight of the auxiliary optical-flow loss on sequences with true '
+                        'depth (depth_0/, `simulate --depth`); 0: poses only')
     p.add_argument('--augment', type=float, default=d.augment,
                    help='probability of the low-light augmentation per pair')
     p.add_argument('--max-steps-per-epoch', type=int, default=0, help='0: the whole set')

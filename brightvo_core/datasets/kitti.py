@@ -37,6 +37,24 @@ import numpy as np
 T_BODY_CAM_KITTI = make_transform(R_BODY_OPTICAL, np.zeros(3))
 
 
+# KITTI depth maps (the depth benchmark's format): uint16 PNG, counts per metre, 0 = no depth
+DEPTH_PNG_SCALE = 256.0
+
+
+def depth_png(depth_m):
+    """Depth in m -> a KITTI depth map (uint16); beyond its 255 m range counts as no depth."""
+    scaled = np.round(np.asarray(depth_m, dtype=np.float64) * DEPTH_PNG_SCALE)
+    return np.where((scaled > 0) & (scaled <= 65535), scaled, 0).astype(np.uint16)
+
+
+def read_depth_png(path):
+    """Read a KITTI depth map as depth in m (float64), 0 where none."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None or image.dtype != np.uint16 or image.ndim != 2:
+        raise DatasetError(f'{path}: missing or not a one-channel uint16 depth PNG')
+    return image.astype(np.float64) / DEPTH_PNG_SCALE
+
+
 def read_calib(path):
     """Map row name -> values of a KITTI calib.txt ('P0: 12 numbers' per line)."""
     rows = {}

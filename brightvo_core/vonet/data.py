@@ -17,7 +17,9 @@ Training data: frame pairs of KITTI-layout sequences with their true relative ca
 
 A sequence is ``ROOT:SEQUENCE`` (KITTI odometry, KiC4R and simulator output share the layout:
 ROOT/sequences/SEQ/image_0, times.txt, and ROOT/poses/SEQ.txt with camera-0 poses). Frames are
-resized to the model's input once and kept as uint8, so an epoch reads no files.
+resized to the model's input once and kept as uint8, so an epoch reads no files. Where the
+sequence has true depth (``depth_0/``, KITTI-depth PNGs: ``brightvo simulate --depth``), each
+pair also carries its optical flow, the auxiliary target of ``vonet.flow``.
 """
 
 from dataclasses import dataclass
@@ -25,10 +27,11 @@ import itertools
 import math
 from pathlib import Path
 
-from brightvo_core.datasets.kitti import KittiSequence
+from brightvo_core.datasets.kitti import KittiSequence, read_depth_png
 from brightvo_core.errors import DatasetError
 from brightvo_core.evaluation.trajectory import read_kitti
 from brightvo_core.geometry import relative_transform, so3_log
+from brightvo_core.vonet.flow import cell_grid, sequence_flow
 from brightvo_core.vonet.predictor import image_to_tensor
 import numpy as np
 import torch
@@ -58,9 +61,12 @@ class SequencePairs:
     stamps_ns: np.ndarray      # (N,)
     poses: np.ndarray          # (N, 4, 4) T_world_cam of the ground truth
     targets: np.ndarray        # (N-1, 6)
+    flow: torch.Tensor = None  # (N-1, 2, rows, cols) float16 pixels, where depth is known
+    flow_valid: torch.Tensor = None  # (N-1, rows, cols) bool
+    patch: int = 16  # the model's patch size, which sets the flow cells
 
     @classmethod
-    def load(cls, spec, height, width, progress=None):
+    def load(cls, spec, height, width, progress=None, patch=16):
         root, sequence = parse_sequence(spec)
         seq = KittiSequence(root, sequence, camera=0)
         pose_file = root / 'poses' / f'{sequence}.txt'
@@ -75,8 +81,10 @@ class SequencePairs:
                 torch.uint8))
             if progress:
                 progress(i + 1)
-        return cls(str(spec), torch.stack(frames), np.asarray(seq.stamps_ns), np.asarray(poses),
-                   pose_targets(poses))
+        poses = np.asarray(poses)
+        flow = _flow(seq, poses, (height, width), patch)
+        return cls(str(spec), torch.stack(frames), np.asarray(seq.stamps_ns), poses,
+                   pose_targets(poses), *(flow or (None, None)), patch)
 
     def __len__(self):
         return len(self.targets)
@@ -85,6 +93,24 @@ class SequencePairs:
         """Frames i, i+1 as floats in [0, 1] and the target of their motion."""
         return (self.frames[i].float() / 255, self.frames[i + 1].float() / 255,
                 torch.as_tensor(self.targets[i], dtype=torch.float32))
+
+    def pair_flow(self, i):
+        """Pair i's flow target and validity (all invalid where the sequence has no depth)."""
+        if self.flow is not None:
+            return self.flow[i].float(), self.flow_valid[i]
+        rows, cols = cell_grid(*self.frames.shape[-2:], self.patch)
+        return torch.zeros(2, rows, cols), torch.zeros(rows, cols, dtype=torch.bool)
+
+
+def _flow(seq, poses, size, patch):
+    """Return the flow targets from the sequence's depth_0/ maps, or None when it has none."""
+    depth_dir = seq.dir / 'depth_0'
+    if not depth_dir.is_dir():
+        return None
+    paths = sorted(depth_dir.glob('*.png'))
+    if len(paths) != len(seq):
+        raise DatasetError(f'{depth_dir}: {len(paths)} depth maps for {len(seq)} frames')
+    return sequence_flow(map(read_depth_png, paths), poses, seq.intrinsics.K, size, patch)
 
 
 class PairDataset(torch.utils.data.Dataset):
@@ -106,7 +132,7 @@ class PairDataset(torch.utils.data.Dataset):
         generator = torch.Generator().manual_seed(hash((self.seed, self.epoch, k)) % 2**63)
         if self.augment > 0 and torch.rand((), generator=generator) < self.augment:
             prev, cur = low_light(prev, cur, generator)
-        return prev, cur, target
+        return (prev, cur, target, *self.sequences[s].pair_flow(i))
 
     def targets(self):
         return np.concatenate([seq.targets for seq in self.sequences])

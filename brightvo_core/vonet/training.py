@@ -42,6 +42,7 @@ from brightvo_core.fileio import atomic_output, write_text_atomic
 from brightvo_core.geometry import make_transform, so3_exp
 from brightvo_core.vonet.checkpoint import load_checkpoint, save_checkpoint
 from brightvo_core.vonet.data import PairDataset, SequencePairs
+from brightvo_core.vonet.flow import FlowHead
 from brightvo_core.vonet.model import BrightVONet
 from brightvo_core.vonet.weights import load_backbone
 import numpy as np
@@ -49,7 +50,8 @@ import torch
 import torch.distributed as dist
 
 LOG = logging.getLogger(__name__)
-METRICS_COLUMNS = ('epoch', 'step', 'lr', 'train_loss', 'val_loss', 'val_t_rel_pct',
+METRICS_COLUMNS = ('epoch', 'step', 'lr', 'train_loss', 'train_flow_loss', 'val_loss',
+                   'val_t_rel_pct',
                    'val_r_rel_deg_per_100m', 'val_ate_m', 'val_nees_raw')
 
 
@@ -76,6 +78,9 @@ class TrainConfig:
     # network's errors on consecutive pairs are correlated (mostly a bias), so variances that
     # fit pair by pair are ~window times too small for the motion summed over the lag
     calibration_window: int = 20
+    # weight of the auxiliary optical-flow loss (``vonet.flow``) on pairs with true depth; 0
+    # trains on poses alone
+    flow_weight: float = 0.0
     seed: int = 0
     workers: int = 0
 
@@ -83,8 +88,8 @@ class TrainConfig:
         for name in ('epochs', 'batch_size', 'calibration_window'):
             if getattr(self, name) < 1:
                 raise BrightVOError(f'{name} must be >= 1, got {getattr(self, name)}')
-        if self.lr <= 0 or not 0 <= self.augment <= 1:
-            raise BrightVOError('lr must be > 0 and augment in [0, 1]')
+        if self.lr <= 0 or not 0 <= self.augment <= 1 or self.flow_weight < 0:
+            raise BrightVOError('lr must be > 0, augment in [0, 1] and flow_weight >= 0')
 
 
 def target_statistics(targets):
@@ -108,6 +113,38 @@ def gaussian_nll(mean, log_var, target, rotation_weight, beta=0.0):
         per_axis = per_axis * torch.exp(beta * log_var.detach())
     weights = per_axis.new_tensor([1.0, 1.0, 1.0] + [rotation_weight] * 3)
     return (per_axis * weights).sum(dim=1).mean() / weights.sum()
+
+
+class _TrainingNet(torch.nn.Module):
+    """
+    The network with its training-only flow head: pair -> (pose mean, log variance, flow).
+
+    One module, so that DistributedDataParallel sees (and synchronises) both; only
+    ``model`` is saved as the checkpoint. Without flow (``flow_head`` None) the flow is None:
+    DistributedDataParallel refuses parameters that no loss uses.
+    """
+
+    def __init__(self, model, flow):
+        super().__init__()
+        self.model = model
+        self.flow_head = FlowHead(model.config.dim, model.config.grid) if flow else None
+
+    def forward(self, previous, current):
+        tokens = self.model.encode(previous, current)
+        mean, log_var = self.model.decoder(tokens[:, 0])
+        if self.flow_head is None:
+            return mean, log_var, None
+        # late fusion: the previous frame's tokens come first, and attend to the current's
+        rows, cols = self.flow_head.grid
+        return mean, log_var, self.flow_head(tokens[:, 1:1 + rows * cols])
+
+
+def flow_scale(sequences):
+    """Spread (RMS, pixels) of the valid flow targets; 1 where no sequence has depth."""
+    flows = [seq.flow.float().permute(0, 2, 3, 1)[seq.flow_valid] for seq in sequences
+             if seq.flow is not None]
+    flows = torch.cat(flows) if flows else torch.zeros(0, 2)
+    return float(flows.square().mean().sqrt()) if len(flows) else 1.0
 
 
 class _Distributed:
@@ -153,9 +190,11 @@ def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, re
                             'continue it or choose another --out')
     torch.manual_seed(config.seed)
     height, width = model_config.image_height, model_config.image_width
-    train_set = PairDataset([SequencePairs.load(s, height, width) for s in train_specs],
+    train_set = PairDataset(_load_all(train_specs, height, width, model_config.patch,
+                                      'train', progress and ddp.main),
                             augment=config.augment, seed=config.seed)
-    val_seqs = [SequencePairs.load(s, height, width) for s in val_specs]
+    val_seqs = _load_all(val_specs, height, width, model_config.patch, 'val',
+                         progress and ddp.main)
     if len(train_set) == 0:
         raise BrightVOError('no training pairs (each sequence needs two frames or more)')
     model = BrightVONet(model_config)
@@ -164,41 +203,53 @@ def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, re
         if ddp.main:
             LOG.info(report.summary())
     model.set_target_statistics(*target_statistics(train_set.targets()))
-    model.to(device)
+    trainee = _TrainingNet(model, flow=config.flow_weight > 0)
+    if trainee.flow_head is not None:
+        trainee.flow_head.scale.fill_(flow_scale(train_set.sequences))
+    trainee.to(device)
     loader, sampler = _loader(train_set, config, ddp)
     steps_per_epoch = len(loader) if not config.max_steps_per_epoch else min(
         len(loader), config.max_steps_per_epoch)
-    optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr,
+    optimizer = torch.optim.AdamW(trainee.parameters(), lr=config.lr,
                                   weight_decay=config.weight_decay)
     scheduler = _cosine(optimizer, steps_per_epoch * config.epochs, config.warmup_fraction)
     start_epoch, best, rows = 0, math.inf, []
     if resume and state_path.exists():
-        start_epoch, best, rows = _restore(state_path, model, optimizer, scheduler, model_config)
-    net = model
+        start_epoch, best, rows = _restore(state_path, trainee, optimizer, scheduler,
+                                           model_config)
+    net = trainee
     if ddp.world > 1:
         net = torch.nn.parallel.DistributedDataParallel(
-            model, device_ids=[device.index] if device.type == 'cuda' else None)
+            trainee, device_ids=[device.index] if device.type == 'cuda' else None)
     for epoch in range(start_epoch, config.epochs):
         train_set.epoch = epoch
         if sampler is not None:
             sampler.set_epoch(epoch)
-        loss = _train_epoch(net, loader, optimizer, scheduler, config, device, steps_per_epoch,
-                            f'epoch {epoch + 1}/{config.epochs}', progress and ddp.main)
+        loss, flow_loss = _train_epoch(
+            net, loader, optimizer, scheduler, config, device, steps_per_epoch,
+            f'epoch {epoch + 1}/{config.epochs}', progress and ddp.main)
         if ddp.main:
             row = _validate(model, val_seqs, config, device)
             row.update(epoch=epoch + 1, step=scheduler.last_epoch,
-                       lr=scheduler.get_last_lr()[0], train_loss=loss)
+                       lr=scheduler.get_last_lr()[0], train_loss=loss,
+                       train_flow_loss=flow_loss)
             rows.append(row)
             val = row['val_loss'] if val_seqs else loss
             if val < best:
                 best = val
                 save_checkpoint(out_dir / 'best.safetensors', model, _info(
                     train_specs, val_specs, config, row))
-            _save_state(state_path, model, optimizer, scheduler, epoch + 1, best, rows)
+            _save_state(state_path, trainee, optimizer, scheduler, epoch + 1, best, rows)
             _write_metrics(out_dir / 'metrics.csv', rows)
             LOG.info('epoch %d: train %.4f val %s', epoch + 1, loss, row['val_loss'])
         ddp.barrier()
     return best
+
+
+def _load_all(specs, height, width, patch, label, show):
+    from tqdm import tqdm
+    return [SequencePairs.load(spec, height, width, patch=patch)
+            for spec in tqdm(specs, desc=f'load {label}', unit='sequence', disable=not show)]
 
 
 def _loader(dataset, config, ddp):
@@ -231,20 +282,16 @@ def _autocast(device):
 
 
 def _train_epoch(net, loader, optimizer, scheduler, config, device, steps, label, show):
+    """Train one epoch; return the mean pose loss and the mean flow loss (nan without)."""
     from tqdm import tqdm
-    module = net.module if hasattr(net, 'module') else net
     net.train()
-    total, count = 0.0, 0
+    totals, count = np.zeros(2), 0
     with tqdm(total=steps, desc=label, unit='step', disable=not show) as bar:
-        for step, (prev, cur, target) in enumerate(loader):
+        for step, batch in enumerate(loader):
             if step >= steps:
                 break
-            prev, cur, target = prev.to(device), cur.to(device), target.to(device)
-            target = (target - module.target_mean) / module.target_std
-            with _autocast(device):
-                mean, log_var = net(prev, cur)
-            loss = gaussian_nll(mean.float(), log_var.float(), target, config.rotation_weight,
-                                config.nll_beta)
+            pose_loss, flow_loss = _losses(net, batch, config, device)
+            loss = pose_loss + config.flow_weight * flow_loss
             if not torch.isfinite(loss):
                 raise ModelError(f'{label}: the loss became {loss.item()} at step {step}')
             optimizer.zero_grad(set_to_none=True)
@@ -252,10 +299,26 @@ def _train_epoch(net, loader, optimizer, scheduler, config, device, steps, label
             torch.nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
             optimizer.step()
             scheduler.step()
-            total, count = total + loss.item(), count + 1
-            bar.set_postfix(loss=f'{total / count:.4f}')
+            totals, count = totals + [pose_loss.item(), flow_loss.item()], count + 1
+            bar.set_postfix(loss=f'{totals[0] / count:.4f}', flow=f'{totals[1] / count:.3f}')
             bar.update(1)
-    return total / max(count, 1)
+    pose, flow = (float(t) / max(count, 1) for t in totals)  # floats: last.pt holds no numpy
+    return pose, flow if config.flow_weight else math.nan
+
+
+def _losses(net, batch, config, device):
+    """Pose NLL and flow L1 (0 without the flow head) of one batch."""
+    trainee = net.module if hasattr(net, 'module') else net
+    model, flow_head = trainee.model, trainee.flow_head
+    prev, cur, target, flow, valid = (x.to(device) for x in batch)
+    target = (target - model.target_mean) / model.target_std
+    with _autocast(device):
+        mean, log_var, predicted_flow = net(prev, cur)
+    pose_loss = gaussian_nll(mean.float(), log_var.float(), target, config.rotation_weight,
+                             config.nll_beta)
+    if flow_head is None:
+        return pose_loss, pose_loss.new_zeros(())
+    return pose_loss, flow_head.loss(predicted_flow.float(), flow, valid)
 
 
 @torch.no_grad()
@@ -378,22 +441,29 @@ def _info(train_specs, val_specs, config, row):
             'variance_scale': row.get('variance_scale')}
 
 
-def _save_state(path, model, optimizer, scheduler, epoch, best, rows):
-    state = {'model': model.state_dict(), 'optimizer': optimizer.state_dict(),
+def _save_state(path, trainee, optimizer, scheduler, epoch, best, rows):
+    state = {'model': trainee.model.state_dict(), 'optimizer': optimizer.state_dict(),
              'scheduler': scheduler.state_dict(), 'epoch': epoch, 'best': best,
-             'config': model.config.to_json(), 'rows': json.dumps(rows)}
+             'config': trainee.model.config.to_json(), 'rows': json.dumps(rows)}
+    if trainee.flow_head is not None:
+        state['flow_head'] = trainee.flow_head.state_dict()
     buffer = io.BytesIO()
     torch.save(state, buffer)
     with atomic_output(path) as tmp:
         tmp.write_bytes(buffer.getvalue())
 
 
-def _restore(path, model, optimizer, scheduler, model_config):
+def _restore(path, trainee, optimizer, scheduler, model_config):
     state = torch.load(path, map_location='cpu', weights_only=True)
     if state['config'] != model_config.to_json():
         raise ModelError(f'{path}: was trained with another architecture ({state["config"]}); '
                          'resume with the same model options')
-    model.load_state_dict(state['model'])
+    trainee.model.load_state_dict(state['model'])
+    if ('flow_head' in state) != (trainee.flow_head is not None):
+        raise ModelError(f'{path}: was trained {"with" if "flow_head" in state else "without"} '
+                         'the flow loss; resume with the same --flow-weight')
+    if trainee.flow_head is not None:
+        trainee.flow_head.load_state_dict(state['flow_head'])
     optimizer.load_state_dict(state['optimizer'])
     scheduler.load_state_dict(state['scheduler'])
     LOG.info('resuming %s after epoch %d', path, state['epoch'])

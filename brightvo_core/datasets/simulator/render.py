@@ -111,6 +111,15 @@ class Renderer:
         ``noise_key`` (non-negative ints, e.g. frame index and camera) picks the frame's sensor
         noise and rain: the same key and seed give the same image.
         """
+        return self.render_with_depth(T_world_cam, T_world_body, speed_m_s, noise_key)[0]
+
+    def render_with_depth(self, T_world_cam, T_world_body, speed_m_s, noise_key=()):
+        """
+        Return ``render``'s frame and its true depth (H, W) float32 in m, 0 where sky.
+
+        Depth is the camera z of each pixel's hit: the rays are cast with z = 1, so the ray
+        parameter is the depth. None through a distorting lens (it is cast on the wider canvas).
+        """
         rng = np.random.default_rng([self.seed, *noise_key])
         R, o = T_world_cam[:3, :3].astype(np.float32), T_world_cam[:3, 3].astype(np.float32)
         d = self._world_rays(R)
@@ -122,7 +131,7 @@ class Renderer:
             image = self._rain(image, rng)
         if self.lens:
             image = self.lens.warp(image)
-        return self._sensor(image, speed_m_s, rng)
+        return self._sensor(image, speed_m_s, rng), None if self.lens else t_hit
 
     def _world_rays(self, R, rows=slice(None), cols=slice(None)):
         """World directions of the pixels' rays (unnormalised) as three (h, w) arrays."""

@@ -36,6 +36,7 @@ import json
 from pathlib import Path
 
 from brightvo_core.config import ImuConfig
+from brightvo_core.datasets.kitti import depth_png
 from brightvo_core.datasets.rosbag import BagWriter
 from brightvo_core.datasets.simulator.imu import simulate_imu
 from brightvo_core.datasets.simulator.motion import car_drive
@@ -89,6 +90,8 @@ class SimulationSpec:
     # to reorder_ms, so messages arrive out of stamp order
     drop_fraction: float = 0.0
     reorder_ms: float = 0.0
+    # the left camera's true depth per frame, KITTI-depth style (training targets)
+    depth: bool = False
 
     def validate(self):
         if self.condition not in CONDITIONS:
@@ -108,6 +111,9 @@ class SimulationSpec:
                                 or max(abs(float(d)) for d in self.distortion) > 1.0):
             raise DatasetError(f'distortion {self.distortion}: expected k1, k2, p1, p2, each '
                                'within +-1')
+        if self.depth and self.distortion:
+            raise DatasetError('depth maps are written for an undistorted camera only '
+                               '(drop the distortion or the depth)')
         if not (0.0 <= self.drop_fraction < 0.5 and 0.0 <= self.reorder_ms <= 1000.0):
             raise DatasetError(f'drop fraction {self.drop_fraction} outside 0..0.5 or reorder '
                                f'{self.reorder_ms} ms outside 0..1000 ms')
@@ -165,6 +171,8 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
         (seq / 'image_0').mkdir(parents=True)
         if spec.stereo:
             (seq / 'image_1').mkdir()
+        if spec.depth:
+            (seq / 'depth_0').mkdir()
         (tmp / 'poses').mkdir()
         with BagWriter(tmp / 'sim.mcap') as bag:
             _write_static(bag, intrinsics)
@@ -251,7 +259,10 @@ def _write_image(bag, spec, topic, frame, transport):
 
 def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
     """
-    Yield (t_ns, T_world_body, velocity, left image, right image or None) per frame, in order.
+    Yield each frame's stamp, pose, velocity, images and depth, in order.
+
+    Per frame: (t_ns, T_world_body, velocity, left image, right image or None, left depth
+    or None).
 
     The renderer keeps no state between frames, so images render on two threads, the next
     frame's while this one is being written (numpy and OpenCV release the GIL in their loops).
@@ -263,8 +274,9 @@ def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
         truth = motion.sample([(t_ns - START_NS) / 1e9])
         T_world_body, velocity = truth.T_world_body[0], truth.velocity_world_m_s[0]
         speed = float(np.linalg.norm(velocity))
-        images = [pool.submit(renderer.render, T_world_body @ T_body_cam, T_world_body, speed,
-                              (i, camera)) for camera, T_body_cam in enumerate(cameras)]
+        images = [pool.submit(renderer.render_with_depth, T_world_body @ T_body_cam,
+                              T_world_body, speed, (i, camera))
+                  for camera, T_body_cam in enumerate(cameras)]
         return t_ns, T_world_body, velocity, images
 
     with ThreadPoolExecutor(max_workers=2) as pool:
@@ -273,8 +285,9 @@ def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
             t_ns, T_world_body, velocity, images = pending.popleft()
             if i < n_frames:
                 pending.append(start(pool, i))
-            images = [job.result() for job in images]
-            yield t_ns, T_world_body, velocity, images[0], images[1] if spec.stereo else None
+            (left, depth), *right = [job.result() for job in images]
+            yield (t_ns, T_world_body, velocity, left, right[0][0] if right else None,
+                   depth if spec.depth else None)
 
 
 def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_dt_ns,
@@ -285,7 +298,7 @@ def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_d
     imu_next = 0
     T_cam0_world = None
     frames = _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns)
-    for i, (t_ns, T_world_body, velocity, image, right) in enumerate(frames):
+    for i, (t_ns, T_world_body, velocity, image, right, depth) in enumerate(frames):
         # each sample arrives when it was measured, stamped by the IMU's clock
         while imu_next < len(imu) and imu[imu_next][0].t_ns <= t_ns:
             true, stamped = imu[imu_next]
@@ -294,6 +307,8 @@ def _write_frames(spec, motion, imu, renderer, bag, seq, root, n_frames, frame_d
                 bag.write(TOPICS['imu'], arrival, enc.imu(stamped))
             imu_next += 1
         cv2.imwrite(str(seq / 'image_0' / f'{i:06d}.png'), image)
+        if depth is not None:
+            cv2.imwrite(str(seq / 'depth_0' / f'{i:06d}.png'), depth_png(depth))
         left = ImageFrame(t_ns, image, 'mono8', KITTI_INTRINSICS.frame_id)
         _write_image(bag, spec, TOPICS['image'], left, transport)
         bag.write(TOPICS['camera_info'], t_ns, enc.camera_info(t_ns, spec.intrinsics))
