@@ -395,7 +395,7 @@ def add_train(sub):
     p.add_argument('--train', nargs='+', required=True, metavar='ROOT:SEQ')
     p.add_argument('--val', nargs='*', metavar='ROOT:SEQ', help='held-out sequences')
     p.add_argument('--out', required=True, help='run folder (last.pt, best.safetensors, '
-                                                'metrics.csv)')
+                                                'last.safetensors, metrics.csv)')
     p.add_argument('--model', choices=tuple(SIZES), default='tiny')
     p.add_argument('--fusion', choices=FUSIONS, default='early')
     p.add_argument('--height', type=int, default=224, help='input height (multiple of 16)')

@@ -21,7 +21,9 @@ warm-up, gradient clipping, bf16 autocast on CUDA), validate on whole held-out s
 variances on them (per axis, so that over runs of 20 pairs the summed error matches the
 summed variance on data the network has not seen; ``calibrate_checkpoint`` does the same on
 other drives later), then write OUT/last.pt (resume state), OUT/best.safetensors (best
-validation loss) and OUT/metrics.csv. Launched under ``torchrun`` it trains with
+validation loss), OUT/last.safetensors (the latest epoch's network: with the flow loss the
+validation NLL can rise while the poses still improve, as the variances grow over-confident
+before calibration) and OUT/metrics.csv. Launched under ``torchrun`` it trains with
 DistributedDataParallel (NCCL on GPUs, gloo on CPUs); rank 0 alone validates and writes.
 """
 
@@ -51,8 +53,7 @@ import torch.distributed as dist
 
 LOG = logging.getLogger(__name__)
 METRICS_COLUMNS = ('epoch', 'step', 'lr', 'train_loss', 'train_flow_loss', 'val_loss',
-                   'val_t_rel_pct',
-                   'val_r_rel_deg_per_100m', 'val_ate_m', 'val_nees_raw')
+                   'val_t_rel_pct', 'val_r_rel_deg_per_100m', 'val_ate_m', 'val_nees_raw')
 
 
 @dataclass(frozen=True)
@@ -235,10 +236,11 @@ def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, re
                        train_flow_loss=flow_loss)
             rows.append(row)
             val = row['val_loss'] if val_seqs else loss
+            info = _info(train_specs, val_specs, config, row)
             if val < best:
                 best = val
-                save_checkpoint(out_dir / 'best.safetensors', model, _info(
-                    train_specs, val_specs, config, row))
+                save_checkpoint(out_dir / 'best.safetensors', model, info)
+            save_checkpoint(out_dir / 'last.safetensors', model, info)
             _save_state(state_path, trainee, optimizer, scheduler, epoch + 1, best, rows)
             _write_metrics(out_dir / 'metrics.csv', rows)
             LOG.info('epoch %d: train %.4f val %s', epoch + 1, loss, row['val_loss'])
@@ -328,7 +330,8 @@ def sequence_figures(model, seq, config=TrainConfig(), device='cpu'):
 
     The network's relative poses are chained from the first ground-truth frame (no IMU, no
     smoother): what the front end alone is worth. Loss is the plain Gaussian NLL per pair;
-    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment. ``error_ratio`` is, per
+    t_rel in %, r_rel in deg/100 m, ATE in m after SE(3) alignment; ``poses`` the chained
+    T_world_cam (N, 4, 4), from the first true pose's frame. ``error_ratio`` is, per
     axis, the mean over runs of ``config.calibration_window`` consecutive pairs of (summed
     error)^2 / (summed predicted variance), before calibration: what
     ``calibrate_variances`` takes. ``nees`` is the same 6-dof figure with the model's
@@ -361,7 +364,8 @@ def sequence_figures(model, seq, config=TrainConfig(), device='cpu'):
     return {'loss': loss / len(seq), 't_rel_pct': summary['kitti_t_rel_pct'],
             'r_rel_deg_per_100m': summary['kitti_r_rel_deg_per_100m'],
             'ate_m': summary['ate_rmse_m'], 'error_ratio': ratio, 'runs': runs,
-            'nees': float(np.sum(ratio / model.variance_scale.cpu().numpy())), 'pairs': len(seq)}
+            'nees': float(np.sum(ratio / model.variance_scale.cpu().numpy())), 'pairs': len(seq),
+            'poses': np.array(poses)}
 
 
 def _windowed_error_ratio(errors, variances, window):

@@ -59,6 +59,8 @@ def test_tiny_model_loss_falls_and_the_best_checkpoint_loads(sequences, tmp_path
     assert all(np.isfinite(float(r['val_loss'])) and float(r['val_ate_m']) >= 0 for r in log)
     model, model_config, info = load_checkpoint(tmp_path / 'best.safetensors')
     assert model_config == SMALL and info['train'] == sequences[:1]
+    _, _, last = load_checkpoint(tmp_path / 'last.safetensors')
+    assert last['epoch'] == 4
     seq = SequencePairs.load(sequences[0], 32, 96)
     assert torch.allclose(model.target_mean, torch.as_tensor(seq.targets.mean(0),
                                                              dtype=torch.float32), atol=1e-6)
