@@ -27,7 +27,7 @@ Flow is in pixels of the model's input, averaged over cells of ``patch // CELLS_
 pixels (4 x 4 cells per patch), from the previous frame to the current one.
 """
 
-from brightvo_core.geometry import relative_transform
+from brightvo_core.geometry import invert_transform, relative_transform
 import cv2
 import numpy as np
 import torch
@@ -58,7 +58,7 @@ def pair_flow(depth_m, K, T_prev_cur, size, cells):
     x = (u + 0.5 - K[0, 2]) / K[0, 0] * depth_m
     y = (v + 0.5 - K[1, 2]) / K[1, 1] * depth_m
     points = np.stack([x, y, depth_m], axis=-1).reshape(-1, 3)
-    T_cur_prev = np.linalg.inv(T_prev_cur)
+    T_cur_prev = invert_transform(T_prev_cur)
     moved = points @ T_cur_prev[:3, :3].T + T_cur_prev[:3, 3]
     z = moved[:, 2].reshape(h, w)
     valid = (depth_m > 0) & (z > MIN_DEPTH_M)
