@@ -368,19 +368,35 @@ def add_bench(sub):
 
 
 def cmd_train(args):
-    from brightvo_core.vonet.config import ModelConfig
     from brightvo_core.vonet.training import train, TrainConfig
 
-    model = ModelConfig(size=args.model, fusion=args.fusion, image_height=args.height,
-                        image_width=args.width)
+    model = _train_model_config(args)
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
                          augment=args.augment, max_steps_per_epoch=args.max_steps_per_epoch,
                          nll_beta=args.nll_beta, flow_weight=args.flow_weight,
-                         seed=args.seed, workers=args.workers)
+                         turn_weight=args.turn_weight, seed=args.seed, workers=args.workers)
     best = train(model, args.train, args.val or [], args.out, config, pretrained=args.pretrained,
-                 resume=args.resume, device=args.device)
+                 resume=args.resume, device=args.device, init=args.init)
     print(f'{args.out}: best validation loss {best:.4f} (best.safetensors, metrics.csv)')
     return 0
+
+
+def _train_model_config(args):
+    """Return the architecture to train: the options given, or with --init the checkpoint's."""
+    from brightvo_core.vonet.checkpoint import read_metadata
+    from brightvo_core.vonet.config import ModelConfig
+
+    given = {'size': args.model, 'fusion': args.fusion, 'image_height': args.height,
+             'image_width': args.width}
+    if not args.init:
+        defaults = {'size': 'tiny', 'fusion': 'early', 'image_height': 224, 'image_width': 224}
+        return ModelConfig(**{k: v if v is not None else defaults[k] for k, v in given.items()})
+    config = ModelConfig.from_json(read_metadata(args.init)['config'])
+    for key, value in given.items():
+        if value is not None and value != getattr(config, key):
+            raise BrightVOError(f'--init {args.init}: its {key} is {getattr(config, key)}, '
+                                f'not {value}; leave the model options out to fine-tune it')
+    return config
 
 
 def add_train(sub):
@@ -396,11 +412,15 @@ def add_train(sub):
     p.add_argument('--val', nargs='*', metavar='ROOT:SEQ', help='held-out sequences')
     p.add_argument('--out', required=True, help='run folder (last.pt, best.safetensors, '
                                                 'last.safetensors, metrics.csv)')
-    p.add_argument('--model', choices=tuple(SIZES), default='tiny')
-    p.add_argument('--fusion', choices=FUSIONS, default='early')
-    p.add_argument('--height', type=int, default=224, help='input height (multiple of 16)')
-    p.add_argument('--width', type=int, default=224, help='input width (multiple of 16)')
+    # the model options default to None so that --init can tell given from defaulted
+    p.add_argument('--model', choices=tuple(SIZES), help='default tiny')
+    p.add_argument('--fusion', choices=FUSIONS, help='default early')
+    p.add_argument('--height', type=int, help='input height (multiple of 16; default 224)')
+    p.add_argument('--width', type=int, help='input width (multiple of 16; default 224)')
     p.add_argument('--pretrained', help='local ViT weights (timm/DeiT or Hugging Face layout)')
+    p.add_argument('--init', metavar='CHECKPOINT',
+                   help='start from this brightvo checkpoint (fine-tuning; the model options '
+                        'are its own)')
     p.add_argument('--epochs', type=int, default=d.epochs)
     p.add_argument('--batch-size', type=int, default=d.batch_size)
     p.add_argument('--lr', type=float, default=d.lr)
@@ -409,6 +429,9 @@ def add_train(sub):
     p.add_argument('--flow-weight', type=float, default=d.flow_weight,
                    help='weight of the auxiliary optical-flow loss on sequences with true '
                         'depth (depth_0/, `simulate --depth`); 0: poses only')
+    p.add_argument('--turn-weight', type=float, default=d.turn_weight,
+                   help='draw pairs that turn more than 1 deg a frame this many times as '
+                        'often (1: uniform)')
     p.add_argument('--augment', type=float, default=d.augment,
                    help='probability of the low-light augmentation per pair')
     p.add_argument('--max-steps-per-epoch', type=int, default=0, help='0: the whole set')

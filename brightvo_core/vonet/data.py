@@ -138,6 +138,39 @@ class PairDataset(torch.utils.data.Dataset):
         return np.concatenate([seq.targets for seq in self.sequences])
 
 
+# a pair "turns" above 1 degree: at 10 Hz that is 10 deg/s, a car taking a corner
+TURN_RAD = math.radians(1.0)
+
+
+class TurnWeightedSampler(torch.utils.data.Sampler):
+    """
+    Draw pairs with replacement, turning ones ``turn_weight`` times as often as straight ones.
+
+    Each of ``world`` processes takes every world-th index of one shared draw (seeded by the
+    epoch), so under DDP the processes see disjoint parts of the same epoch, as with
+    ``DistributedSampler``.
+    """
+
+    def __init__(self, targets, turn_weight, seed=0, rank=0, world=1):
+        turning = np.linalg.norm(np.asarray(targets)[:, 3:], axis=1) > TURN_RAD
+        self.weights = torch.as_tensor(np.where(turning, turn_weight, 1.0))
+        self.turning_fraction = float(turning.mean()) if len(turning) else 0.0
+        self.seed, self.rank, self.world, self.epoch = seed, rank, world, 0
+        self.count = math.ceil(len(self.weights) / world)
+
+    def set_epoch(self, epoch):
+        self.epoch = epoch
+
+    def __len__(self):
+        return self.count
+
+    def __iter__(self):
+        generator = torch.Generator().manual_seed(self.seed * 100003 + self.epoch)
+        draw = torch.multinomial(self.weights, self.count * self.world, replacement=True,
+                                 generator=generator)
+        return iter(draw[self.rank::self.world].tolist())
+
+
 def low_light(prev, cur, generator):
     """
     Make a day pair look like a night pair: exposure, gamma, blur, shot + read noise.

@@ -43,7 +43,7 @@ from brightvo_core.evaluation.trajectory import Trajectory
 from brightvo_core.fileio import atomic_output, write_text_atomic
 from brightvo_core.geometry import make_transform, so3_exp
 from brightvo_core.vonet.checkpoint import load_checkpoint, save_checkpoint
-from brightvo_core.vonet.data import PairDataset, SequencePairs
+from brightvo_core.vonet.data import PairDataset, SequencePairs, TurnWeightedSampler
 from brightvo_core.vonet.flow import FlowHead
 from brightvo_core.vonet.model import BrightVONet
 from brightvo_core.vonet.weights import load_backbone
@@ -82,6 +82,10 @@ class TrainConfig:
     # weight of the auxiliary optical-flow loss (``vonet.flow``) on pairs with true depth; 0
     # trains on poses alone
     flow_weight: float = 0.0
+    # how many times more often a turning pair (> TURN_RAD a frame) is drawn than a straight
+    # one: drives turn in a few percent of their pairs, and the heading lost in those few
+    # is most of a chained trajectory's error
+    turn_weight: float = 1.0
     seed: int = 0
     workers: int = 0
 
@@ -91,6 +95,8 @@ class TrainConfig:
                 raise BrightVOError(f'{name} must be >= 1, got {getattr(self, name)}')
         if self.lr <= 0 or not 0 <= self.augment <= 1 or self.flow_weight < 0:
             raise BrightVOError('lr must be > 0, augment in [0, 1] and flow_weight >= 0')
+        if self.turn_weight < 1:
+            raise BrightVOError(f'turn_weight must be >= 1, got {self.turn_weight}')
 
 
 def target_statistics(targets):
@@ -168,8 +174,14 @@ class _Distributed:
 
 
 def train(model_config, train_specs, val_specs, out_dir, config=TrainConfig(),
-          pretrained=None, resume=False, device=None, progress=True):
-    """Train and return the best validation loss; see the module docstring for the outputs."""
+          pretrained=None, resume=False, device=None, progress=True, init=None):
+    """
+    Train and return the best validation loss; see the module docstring for the outputs.
+
+    ``pretrained`` loads backbone weights (a ViT) into the encoder; ``init`` starts from a
+    whole brightvo checkpoint of the same architecture (fine-tuning: a longer or different
+    schedule on top of an earlier run), keeping its target statistics.
+    """
     out_dir = Path(out_dir)
     device = torch.device(device or ('cuda' if torch.cuda.is_available() else 'cpu'))
     ddp = _Distributed(device)
@@ -177,13 +189,13 @@ def train(model_config, train_specs, val_specs, out_dir, config=TrainConfig(),
         device = torch.device('cuda', int(os.environ.get('LOCAL_RANK', '0')))
         torch.cuda.set_device(device)
     try:
-        return _train(model_config, train_specs, val_specs, out_dir, config, pretrained, resume,
-                      device, ddp, progress)
+        return _train(model_config, train_specs, val_specs, out_dir, config,
+                      (pretrained, init), resume, device, ddp, progress)
     finally:
         ddp.close()
 
 
-def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, resume, device,
+def _train(model_config, train_specs, val_specs, out_dir, config, start, resume, device,
            ddp, progress):
     state_path = out_dir / 'last.pt'
     if state_path.exists() and not resume:
@@ -198,12 +210,7 @@ def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, re
                          progress and ddp.main)
     if len(train_set) == 0:
         raise BrightVOError('no training pairs (each sequence needs two frames or more)')
-    model = BrightVONet(model_config)
-    if pretrained:
-        report = load_backbone(model, pretrained)
-        if ddp.main:
-            LOG.info(report.summary())
-    model.set_target_statistics(*target_statistics(train_set.targets()))
+    model = _initial_model(model_config, train_set, *start, log=ddp.main)
     trainee = _TrainingNet(model, flow=config.flow_weight > 0)
     if trainee.flow_head is not None:
         trainee.flow_head.scale.fill_(flow_scale(train_set.sequences))
@@ -248,6 +255,28 @@ def _train(model_config, train_specs, val_specs, out_dir, config, pretrained, re
     return best
 
 
+def _initial_model(model_config, train_set, pretrained, init, log):
+    """Return the network to train: fresh, on pretrained backbone weights, or a checkpoint's."""
+    model = BrightVONet(model_config)
+    if init:
+        if pretrained:
+            raise BrightVOError('--init and --pretrained both give starting weights; pass one')
+        start, config, _ = load_checkpoint(init)
+        if config != model_config:
+            raise ModelError(f'{init}: is a {config.size} {config.fusion} network at '
+                             f'{config.image_height}x{config.image_width}; fine-tune it with '
+                             'the same model options')
+        # its own target statistics too: the head's outputs are in their units
+        model.load_state_dict(start.state_dict())
+        return model
+    if pretrained:
+        report = load_backbone(model, pretrained)
+        if log:
+            LOG.info(report.summary())
+    model.set_target_statistics(*target_statistics(train_set.targets()))
+    return model
+
+
 def _load_all(specs, height, width, patch, label, show):
     from tqdm import tqdm
     return [SequencePairs.load(spec, height, width, patch=patch)
@@ -256,7 +285,13 @@ def _load_all(specs, height, width, patch, label, show):
 
 def _loader(dataset, config, ddp):
     sampler = None
-    if ddp.world > 1:
+    if config.turn_weight > 1:
+        sampler = TurnWeightedSampler(dataset.targets(), config.turn_weight, config.seed,
+                                      ddp.rank, ddp.world)
+        if ddp.main:
+            LOG.info('%.1f %% of the pairs turn; they are drawn %gx as often',
+                     100 * sampler.turning_fraction, config.turn_weight)
+    elif ddp.world > 1:
         sampler = torch.utils.data.distributed.DistributedSampler(
             dataset, num_replicas=ddp.world, rank=ddp.rank, shuffle=True, seed=config.seed)
     generator = torch.Generator().manual_seed(config.seed)

@@ -25,7 +25,13 @@ from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
 from brightvo_core.errors import BrightVOError, DatasetError
 from brightvo_core.vonet.checkpoint import load_checkpoint
 from brightvo_core.vonet.config import ModelConfig
-from brightvo_core.vonet.data import low_light, PairDataset, parse_sequence, SequencePairs
+from brightvo_core.vonet.data import (
+    low_light,
+    PairDataset,
+    parse_sequence,
+    SequencePairs,
+    TurnWeightedSampler,
+)
 from brightvo_core.vonet.training import sequence_figures, train, TrainConfig
 import numpy as np
 import pytest
@@ -156,3 +162,46 @@ def test_sequence_specs_and_missing_poses_are_clear_errors(sequences, tmp_path):
             SequencePairs.load(sequences[0], 32, 96)
     finally:
         (tmp_path / 'moved.txt').rename(root / 'poses' / f'{seq}.txt')
+
+
+def test_fine_tuning_starts_from_a_checkpoint_and_keeps_its_target_statistics(
+        sequences, tmp_path):
+    first, tuned = tmp_path / 'first', tmp_path / 'tuned'
+    args = ['--batch-size', '8', '--augment', '0', '--lr', '1e-3', '--epochs', '2']
+    assert main(['train', '--train', sequences[0], '--out', str(first), '--height', '32',
+                 '--width', '96', *args]) == 0
+    init = str(first / 'last.safetensors')
+    # trained on the other sequence: its statistics would differ, the checkpoint's are kept
+    assert main(['train', '--train', sequences[1], '--out', str(tuned), '--init', init,
+                 *args]) == 0
+    start, config, _ = load_checkpoint(init)
+    model, tuned_config, _ = load_checkpoint(tuned / 'last.safetensors')
+    assert tuned_config == config
+    assert torch.equal(model.target_mean, start.target_mean)
+    assert not torch.equal(model.encoder.norm.weight, start.encoder.norm.weight)  # it trained
+    # on the same data, a start that knows the task begins below where the first run began
+    again = tmp_path / 'again'
+    assert main(['train', '--train', sequences[0], '--out', str(again), '--init', init,
+                 *args]) == 0
+    assert float(rows(again / 'metrics.csv')[0]['train_loss']) < float(
+        rows(first / 'metrics.csv')[0]['train_loss']) - 0.1
+    # architecture options that contradict the checkpoint are refused, not ignored
+    assert main(['train', '--train', sequences[1], '--out', str(tmp_path / 'x'), '--init',
+                 init, '--width', '128']) == 2
+
+
+def test_turning_pairs_are_drawn_turn_weight_times_as_often_and_ranks_split_a_draw():
+    targets = np.zeros((1000, 6))
+    targets[:100, 5] = np.radians(3.0)  # 10 % of the pairs turn 3 degrees
+    ranks = [TurnWeightedSampler(targets, 4.0, seed=1, rank=r, world=2) for r in (0, 1)]
+    for sampler in ranks:
+        sampler.set_epoch(3)
+    drawn = [list(sampler) for sampler in ranks]
+    assert len(drawn[0]) == len(drawn[1]) == 500 and ranks[0].turning_fraction == 0.1
+    # weight 4 on 10 %: 0.4 / (0.4 + 0.9) = 31 % of the draws turn
+    both = np.array(drawn[0] + drawn[1])
+    assert 0.27 < np.mean(both < 100) < 0.35
+    uniform = list(TurnWeightedSampler(targets, 1.0, seed=1))
+    assert 0.07 < np.mean(np.array(uniform) < 100) < 0.13
+    ranks[0].set_epoch(4)
+    assert list(ranks[0]) != drawn[0]  # a new epoch, a new draw
