@@ -13,9 +13,9 @@
 # limitations under the License.
 
 """
-Landmarks in the window: feature tracks as 3-D points L(track id) observed from keyframes X(k).
+Landmarks in the window: feature tracks as 3-D points L(n) observed from keyframes X(k).
 
-Each observation is a projection factor on (X(k), L(id)): a stereo factor (left u, right u, v)
+Each observation is a projection factor on (X(k), L(n)): a stereo factor (left u, right u, v)
 where the track has a stereo match in that frame, a monocular one otherwise, both with a
 Huber kernel so a bad match pulls with bounded force. A landmark starts at its first stereo
 depth, or, with one camera, once two of its observations see it under enough parallax
@@ -28,12 +28,24 @@ a stereo rig linearises to a rank-deficient Hessian that the smoother's QR elimi
 take, and with Cholesky the window's conditioning (IMU 1e11 against a gauge of 1) failed
 after a few dozen keyframes; projection factors are Jacobians and keep QR.
 
-Marginalisation: before the smoother drops keyframe k (older than the lag) its projection
-factors are removed in the same update, so the fixed-lag smoother never folds points into the
-prior it keeps (which would densely couple every point with every pose). The information of
-those observations is lost rather than kept, which errs on the side of consistency. A point
-with no observation left holds only its prior; it leaves with its timestamp (its newest
-observation), which is never older than the keyframe that saw it.
+Marginalisation. A point with a stereo observation lives while its first observation is in
+the window (``window_s``, shorter than the smoother's lag). When that keyframe ages out, the
+point is marginalised with all its observations in the same update (its key stamped before
+the lag), and a track that goes on starts a new point, L(n + 1), from its next observation.
+So its observations enter the smoother's prior once, as a factor on the few keyframes that
+saw the point; the prior never couples points with each other. They enter it less certain
+than they were used (``fold_sigma_scale``): linearised once and for all, at face value they
+cost accuracy and made the position covariance overconfident. The point's weak prior is
+removed first: marginalised, thousands of them would add up to a position fix no sensor gave.
+
+Before (session 10), every point dropped the observations of aging keyframes instead, and the
+prior kept only the IMU between the past and the window: the published yaw covariance grew
+like a gyro's (yaw NEES 0.03-0.23 by day, dusk and night, 60 s stereo + IMU), and stereo
+points lived on stale. Fresh stereo points took the odometry ATE of those drives from 0.36 /
+0.60 / 0.88 m to 0.21 / 0.43 / 0.72 m and the smoother's p99 from 105 to 45-50 ms.
+
+A monocular point still drops its old observations and lives on with the rest: marginalised,
+a depth from a degree or two of parallax locked into the prior (``leaving``).
 """
 
 from dataclasses import dataclass
@@ -74,6 +86,14 @@ class LandmarkConfig:
     # at midnight) but seldom twice, and their stereo depths are random. Hybrid stereo + IMU
     # at midnight: 348 m ATE with 0, 94 m with 1, 19.5 m with 2
     min_track_age: int = 2
+    # the sigma of a leaving stereo point's observations as they enter the prior, times the
+    # root of their number (``LandmarkWindow._folded``). 60 s drives, stereo + IMU, odometry
+    # ATE day / dusk / night and position | yaw NEES: 1: 0.39 / 0.56 / 0.71 m, 4.4 / 19 / 22 |
+    # 1.4 / 0.9 / 0.7; 2: 0.28 / 0.48 / 0.70 m, 3.2 / 10 / 8.9 | 0.6 / 0.6 / 0.4; 4: 0.21 /
+    # 0.43 / 0.72 m, 3.7 / 5.5 / 5.6 | 0.2 / 0.2 / 0.3; 1000 (dropped): 0.20 / 0.39 / 0.68 m,
+    # 3.0 / 3.3 / 2.8 | 0.1 / 0.1 / 0.04. Linearised once and for all, the folded
+    # observations cost accuracy; 4 is the least inflation whose position NEES is below 9
+    fold_sigma_scale: float = 4.0
 
 
 class LandmarkWindow:
@@ -97,6 +117,7 @@ class LandmarkWindow:
         self.body_cam = gtsam.Pose3(np.asarray(T_body_cam, float))
         self._noise = None  # (sigma, mono, stereo) robust models of the frame being observed
         self.counts = {'landmarks': 0, 'observations': 0, 'gated': 0}
+        self._serial = 0  # the next point's key L(n)
         self.clear()
 
     def _robust(self, unit):
@@ -106,12 +127,15 @@ class LandmarkWindow:
     def clear(self):
         """Forget every landmark (a new smoother starts)."""
         self._points = {}     # track id -> world position estimate (3,)
+        self._keys = {}       # track id -> its point's key L(n)
+        self._first = {}      # track id -> keyframe of its point's first observation
         self._pending = {}    # track id -> [(k, u, v, camera pose in world)] before a point
-        self._factors = {}    # keyframe index -> smoother slots of its projection factors
-        self._placed = []     # (keyframe index) per factor handed out, until placed
+        self._priors = {}     # track id -> smoother slot of its point's prior
+        self._slots = {}      # track id -> [(keyframe, smoother slot)] of its observations
+        self._stereo = set()  # track ids whose point has a stereo observation
+        self._placed = []     # (track id, keyframe or None for a prior) per factor handed out
         self._observed = set()
-        self._stamped = {}    # track id -> keyframe whose stamp its point carries
-        self._ended = set()   # track ids gated out or marginalised: never used again
+        self._ended = set()   # track ids gated out: never used again
 
     def __len__(self):
         """Return the number of live points."""
@@ -123,15 +147,14 @@ class LandmarkWindow:
     def observed(self, index):
         return index in self._observed
 
-    def observe(self, index, tracked, T_world_body, stamp_index=None):
+    def observe(self, index, tracked, T_world_body):
         """
         Factors and new values for keyframe ``index``'s tracks (a TrackedFrame) at that pose.
 
         Returns (factors, values, landmark keys seen); the smoother stamps those keys with
-        keyframe ``stamp_index``'s time (default ``index``).
+        the keyframe's time.
         """
         self._observed.add(index)
-        stamp_index = index if stamp_index is None else stamp_index
         if self._ended and len(tracked):
             oldest = int(tracked.ids.min())  # ids only grow: an older one never comes back
             self._ended = {i for i in self._ended if i >= oldest}
@@ -156,14 +179,12 @@ class LandmarkWindow:
                 new.append((track_id, u, v, right_u))
             elif self._consistent(track_id, u, v, T_world_cam, sigma):
                 factors.append(self._factor(index, track_id, u, v, right_u))
-                seen.append(L(track_id))
+                seen.append(self._keys[track_id])
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
         for track_id, u, v, right_u in new[:max(0, self.config.max_points - len(seen))]:
             if self._start(track_id, index, u, v, right_u, T_world_cam, values, factors):
-                seen.append(L(track_id))
-        for key in seen:
-            self._stamped[gtsam.Symbol(key).index()] = stamp_index
+                seen.append(self._keys[track_id])
         self.counts['landmarks'] = len(self._points)
         self.counts['observations'] = len(factors)
         return factors, values, seen
@@ -185,25 +206,54 @@ class LandmarkWindow:
             observations = [(index, u, v, right_u)]
             self._pending.pop(track_id, None)
         self._points[track_id] = point
+        self._keys[track_id] = key = L(self._serial)
+        self._serial += 1  # never reused, not even after a reset: keys stay unique
+        self._first[track_id] = observations[0][0]
         distance = float(np.linalg.norm(point - T_world_cam.translation()))
-        values.insert(L(track_id), point)
+        values.insert(key, point)
         factors.append(gtsam.PriorFactorPoint3(
-            L(track_id), point, gtsam.noiseModel.Isotropic.Sigma(
+            key, point, gtsam.noiseModel.Isotropic.Sigma(
                 3, self.config.prior_sigma_m + distance)))
-        self._placed.append(None)  # the prior stays until the point is marginalised
+        self._placed.append((track_id, None, None))
         for k, pu, pv, pr in observations:
             factors.append(self._factor(k, track_id, pu, pv, pr))
         return True
 
     def _factor(self, index, track_id, u, v, right_u):
-        self._placed.append(index)
+        measurement = (u, v, right_u, self._noise[0])
+        self._placed.append((track_id, index, measurement))
+        if right_u is not None:
+            self._stereo.add(track_id)
+        return self._projection(index, self._keys[track_id], measurement, self._noise[1:])
+
+    def _projection(self, index, key, measurement, models):
+        """Return one observation's factor; ``models``: the (mono, stereo) noise to use."""
+        u, v, right_u, _ = measurement
         if right_u is None:
             return gtsam.GenericProjectionFactorCal3_S2(
-                np.array([u, v]), self._noise[1], X(index),
-                L(track_id), self.calibration, False, False, self.body_cam)
+                np.array([u, v]), models[0], X(index), key, self.calibration, False, False,
+                self.body_cam)
         return gtsam.GenericStereoFactor3D(
-            gtsam.StereoPoint2(u, right_u, v), self._noise[2],
-            X(index), L(track_id), self.stereo_calibration, False, False, self.body_cam)
+            gtsam.StereoPoint2(u, right_u, v), models[1], X(index), key,
+            self.stereo_calibration, False, False, self.body_cam)
+
+    def _folded(self, key, observations):
+        """
+        Return the factors with which a leaving point's observations enter the prior.
+
+        Their sigma grows with the root of their number: one track's errors are correlated
+        from frame to frame (KLT follows its patch's drift), so its n observations are worth
+        about one, not n. Folded in at face value, the 60 s dusk and night drives' position
+        NEES reached 64 and 104.
+        """
+        scale = self.config.fold_sigma_scale * np.sqrt(len(observations))
+        folded = []
+        for index, _, measurement in observations:
+            sigma = measurement[3] * scale
+            models = (self._robust(gtsam.noiseModel.Isotropic.Sigma(2, sigma)),
+                      self._robust(gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
+            folded.append(self._projection(index, key, measurement, models))
+        return folded
 
     def _from_disparity(self, u, v, right_u, T_world_cam):
         p_cam = points_from_disparity(self.K, self.baseline_m, [u, v], [right_u])[0]
@@ -244,22 +294,42 @@ class LandmarkWindow:
 
     def placed(self, slots):
         """Remember the smoother slots of the factors handed out last (in their order)."""
-        for index, slot in zip(self._placed, slots, strict=True):
-            if index is not None:
-                self._factors.setdefault(index, []).append(slot)
+        for (track_id, index, measurement), slot in zip(self._placed, slots, strict=True):
+            if index is None:
+                self._priors[track_id] = slot
+            else:
+                self._slots.setdefault(track_id, []).append((index, slot, measurement))
         self._placed = []
 
     def leaving(self, first_kept):
         """
-        Slots to remove before the smoother drops the keyframes before ``first_kept``.
+        Return (slots to remove, point keys to marginalise, factors to add) at ``first_kept``.
 
-        Their projection factors go; the points last stamped at one of them leave with them
-        (the smoother marginalises them in the same update) and their tracks are not used
-        again.
+        For the points whose first observation is older than keyframe ``first_kept``. A
+        stereo one leaves: its prior and observations are removed, and its observations come
+        back as the factors to add (``_folded``), with which the smoother marginalises it in
+        the same update. A monocular one loses the observations older than ``first_kept``
+        and leaves, with its prior alone, once none is left. Marginalised, such a point locked
+        a wrong depth into the prior (day, one camera: the accelerometer bias ran off, 12.9 m
+        ATE against 0.22 m), and restarting its track waited for parallax again (0.68 m).
         """
-        slots = []
-        for index in [k for k in self._factors if k < first_kept]:
-            slots += self._factors.pop(index)
+        slots, keys, folded = [], [], []
+        for track_id in [t for t, k in self._first.items() if k < first_kept]:
+            observations = self._slots.pop(track_id, [])
+            if track_id in self._stereo:
+                prior = self._priors.pop(track_id, None)
+                slots += [slot for _, slot, _ in observations] + (
+                    [prior] if prior is not None else [])
+                folded += self._folded(self._keys[track_id], observations)
+            else:
+                slots += [slot for k, slot, _ in observations if k < first_kept]
+                kept = [o for o in observations if o[0] >= first_kept]
+                if kept:
+                    self._slots[track_id] = kept
+                    self._first[track_id] = min(k for k, _, _ in kept)
+                    continue
+                self._priors.pop(track_id, None)
+            keys.append(self._forget(track_id))
         self._observed = {k for k in self._observed if k >= first_kept}
         for track_id, pending in list(self._pending.items()):
             pending = [o for o in pending if o[0] >= first_kept]
@@ -267,15 +337,16 @@ class LandmarkWindow:
                 self._pending[track_id] = pending
             else:
                 del self._pending[track_id]
-        for track_id in [t for t, k in self._stamped.items() if k < first_kept]:
-            del self._stamped[track_id]
-            self._points.pop(track_id, None)
-            self._ended.add(track_id)
-        return slots
+        return slots, keys, folded
+
+    def _forget(self, track_id):
+        """Drop a leaving point's bookkeeping (its track may start another); return its key."""
+        self._stereo.discard(track_id)
+        del self._first[track_id], self._points[track_id]
+        return self._keys.pop(track_id)
 
     def refresh(self, estimate):
         """Take the points' positions from the smoother's solution (for gating and starts)."""
-        for track_id in self._points:
-            key = L(track_id)
+        for track_id, key in self._keys.items():
             if estimate.exists(key):
                 self._points[track_id] = estimate.atPoint3(key)

@@ -243,14 +243,17 @@ class SlidingWindowSmoother:
         values.insert(X(k), pose)
         values.insert(V(k), np.asarray(velocity, float))
         values.insert(B(k), last.bias)
-        factors, new_points, point_keys, remove = seen or ([], None, [], [])
+        factors, new_points, point_keys, (remove, leaving, folded) = seen or (
+            [], None, [], ([], [], []))
+        for factor in folded:  # before first_landmark: the window does not track them
+            graph.add(factor)
         first_landmark = graph.size()
         for factor in factors:
             graph.add(factor)
         if new_points is not None:
             values.insert(new_points)
         try:
-            self._update(graph, values, k, t_ns, remove, point_keys)
+            self._update(graph, values, k, t_ns, remove, point_keys, leaving)
             if seen is not None:
                 self.landmarks.placed(
                     list(self._smoother.getISAM2Result().getNewFactorsIndices())[first_landmark:])
@@ -285,10 +288,11 @@ class SlidingWindowSmoother:
 
     def _landmark_measurements(self, k, t_ns, tracks, pose):
         """
-        (factors, new point values, point keys, slots to remove) of keyframe k's tracks.
+        Return keyframe k's landmark factors, new point values, point keys and removals.
 
-        None without tracks. Keyframes the smoother marginalises in this update (stamps before
-        t - lag) lose their projection factors first (module docstring of backend.landmarks).
+        The removals are (slots to remove, keys to marginalise, factors folded into the
+        prior); None without tracks. The points first seen before the landmark
+        window leave in this update (module docstring of backend.landmarks).
         """
         if tracks is None or self.landmarks is None:
             return None
@@ -300,17 +304,19 @@ class SlidingWindowSmoother:
         previous, current = tracks
         factors, values, keys = [], gtsam.Values(), []
         if not window.observed(k - 1) and self._stamps.get(k - 1, 0) >= kept_from_ns:
-            f, v, seen = window.observe(k - 1, previous, self._last.nav.pose().matrix(), k)
+            f, v, seen = window.observe(k - 1, previous, self._last.nav.pose().matrix())
             factors, keys = f, seen
             values.insert(v)
         f, v, seen = window.observe(k, current, pose.matrix())
         values.insert(v)
         return factors + f, values, sorted(set(keys + seen)), remove
 
-    def _update(self, graph, values, index, t_ns, remove=(), point_keys=()):
+    def _update(self, graph, values, index, t_ns, remove=(), point_keys=(), leaving=()):
         stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         for key in (X(index), V(index), B(index), *point_keys):
             stamps.insert((key, t_ns * 1e-9))
+        for key in leaving:  # stamped before the lag: marginalised in this update
+            stamps.insert((key, t_ns * 1e-9 - self.backend.lag_s - 1.0))
         self._stamps[index] = t_ns
         for old in [i for i, t in self._stamps.items() if t < t_ns - self.backend.lag_s * 1e9]:
             del self._stamps[old]  # marginalised in this update

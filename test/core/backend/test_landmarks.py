@@ -47,9 +47,10 @@ def odometry_ate(bag, frontend, mono=False):
 
 
 @pytest.mark.parametrize('bag, mono, ratio', [
-    # measured: 0.182 vs 0.547 m (day, stereo), 0.534 vs 1.056 m (night, stereo),
-    # 0.223 vs 15.6 m (day, left camera only): with the IMU each time
-    ('sim_day.mcap', False, 0.4), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.05)])
+    # measured: 0.218 vs 0.547 m (day, stereo; 0.182 while stereo points dropped their old
+    # observations, which the 60 s drives paid for: 0.36 against 0.21 m), 0.462 vs 1.056 m
+    # (night, stereo), 0.223 vs 15.6 m (day, left camera only): with the IMU each time
+    ('sim_day.mcap', False, 0.5), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.05)])
 def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
     tracks, n, counters, frontend = odometry_ate(bag, 'tracks', mono)
     pairwise, n_pairwise, _, _ = odometry_ate(bag, 'geometric', mono)
@@ -122,16 +123,48 @@ def test_one_camera_waits_for_parallax_then_uses_every_observation():
     np.testing.assert_allclose(values.atPoint3(keys[0]), point, atol=1e-6)
 
 
-def test_old_keyframes_take_their_factors_and_points_with_them():
+def test_a_stereo_point_leaves_with_its_first_keyframe_folded_in_and_its_track_goes_on():
     window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
-    factors, _, _ = window.observe(0, frame(0, [1, 2], [[320.0, 240.0], [100.0, 200.0]],
-                                            [300.0, 80.0]), np.eye(4))
+    factors, _, keys = window.observe(0, frame(0, [1, 2], [[320.0, 240.0], [100.0, 200.0]],
+                                               [300.0, 80.0]), np.eye(4))
     window.placed(list(range(len(factors))))  # slots 0..3: prior, factor, prior, factor
-    factors, _, _ = window.observe(1, frame(1, [1], [[320.0, 240.0]], [300.0]), np.eye(4))
+    factors, _, again = window.observe(1, frame(1, [1], [[320.0, 240.0]], [300.0]), np.eye(4))
     window.placed([10])
-    assert sorted(window.leaving(1)) == [1, 3]  # keyframe 0's two stereo factors
-    assert 2 not in window and 1 in window  # 2 was last seen at keyframe 0
-    assert window.leaving(2) == [10]
+    assert again == keys[:1] and len(factors) == 1  # the same point, one more observation
+    # keyframe 0 leaves the window: both points go. Their priors and observations are
+    # removed, and the observations come back, less certain, to be marginalised with them:
+    # point 1's two at 4 x 0.25 px x sqrt(2), point 2's one at 4 x 0.25 px
+    slots, leaving, folded = window.leaving(1)
+    assert sorted(slots) == [0, 1, 2, 3, 10] and sorted(leaving) == sorted(keys)
+    assert 1 not in window and 2 not in window
+    sigmas = sorted((f.keys()[1], round(f.noiseModel().noise().sigmas()[0], 6)) for f in folded)
+    assert sigmas == sorted([(keys[0], round(2 ** 0.5, 6))] * 2 + [(keys[1], 1.0)])
+    # track 1 goes on: a new point with a new key, from this observation on
+    factors, values, new = window.observe(2, frame(2, [1], [[320.0, 240.0]], [300.0]),
+                                          np.eye(4))
+    assert len(new) == 1 and new[0] not in keys and len(factors) == 2 and 1 in window
+    np.testing.assert_allclose(values.atPoint3(new[0]), [0.0, 0.0, 10.0])
+    window.placed([11, 12])
+    assert window.leaving(2) == ([], [], [])
+    slots, leaving, _ = window.leaving(3)
+    assert sorted(slots) == [11, 12] and leaving == new
+
+
+def test_a_monocular_point_drops_its_old_observations_and_lives_on():
+    """Marginalised, a depth from a degree of parallax would lock into the prior."""
+    window = LandmarkWindow(K, np.eye(4))
+    point = np.array([2.0, 0.0, 10.0])
+    slot = iter(range(100))
+    for i, x in enumerate([0.0, 0.5, 1.0]):
+        T = np.eye(4)
+        T[0, 3] = x
+        uv = K @ (point - [x, 0.0, 0.0])
+        factors, _, keys = window.observe(i, frame(i, [3], [uv[:2] / uv[2]]), T)
+        window.placed([next(slot) for _ in factors])
+    # triangulated at keyframe 1 (prior 0, observations 1 and 2), observed again at 2 (3)
+    assert window.leaving(1) == ([1], [], [])  # keyframe 0's observation only
+    assert window.leaving(2) == ([2], [], [])
+    assert window.leaving(3) == ([3], keys, [])  # the last one: it leaves with its prior
 
 
 def test_without_imu_the_window_stays_chained(tmp_path):
