@@ -28,21 +28,24 @@ a stereo rig linearises to a rank-deficient Hessian that the smoother's QR elimi
 take, and with Cholesky the window's conditioning (IMU 1e11 against a gauge of 1) failed
 after a few dozen keyframes; projection factors are Jacobians and keep QR.
 
-Marginalisation. A point with a stereo observation lives while its first observation is in
-the window (``window_s``, shorter than the smoother's lag). When that keyframe ages out, the
-point is marginalised with all its observations in the same update (its key stamped before
-the lag), and a track that goes on starts a new point, L(n + 1), from its next observation.
-So its observations enter the smoother's prior once, as a factor on the few keyframes that
-saw the point; the prior never couples points with each other. They enter it less certain
-than they were used (``fold_sigma_scale``): linearised once and for all, at face value they
-cost accuracy and made the position covariance overconfident. The point's weak prior is
-removed first: marginalised, thousands of them would add up to a position fix no sensor gave.
+Marginalisation. A point from a stereo depth is observed while its first observation is in
+the window (``window_s``, shorter than the smoother's lag). Then it retires: its observations
+are replaced by the same ones less certain (``fold_sigma_scale``), it takes no new ones, and
+a track that goes on starts a new point, L(n + 1). The retired point carries its first
+keyframe's stamp, so the smoother marginalises it with that keyframe, its weak prior removed
+in that update. So its observations enter the smoother's prior once, as a factor on the few
+keyframes that saw it; the prior never couples points with each other, and holds no position
+fix made of thousands of weak point priors. (Points marginalised before their keyframes made
+GTSAM's fixed-lag smoother raise from its variable index.) At face value, linearised once and
+for all, the folded observations cost accuracy and made the position covariance
+overconfident.
 
-Before (session 10), every point dropped the observations of aging keyframes instead, and the
-prior kept only the IMU between the past and the window: the published yaw covariance grew
-like a gyro's (yaw NEES 0.03-0.23 by day, dusk and night, 60 s stereo + IMU), and stereo
-points lived on stale. Fresh stereo points took the odometry ATE of those drives from 0.36 /
-0.60 / 0.88 m to 0.21 / 0.43 / 0.72 m and the smoother's p99 from 105 to 45-50 ms.
+Before (session 10), every point dropped the observations of aging keyframes and lived on,
+and the prior kept only the IMU between the past and the window. Over 60 s stereo + IMU
+drives (day / dusk / night), fresh stereo points with their information folded in took the
+odometry ATE from 0.36 / 0.60 / 0.88 m to 0.27 / 0.43 / 0.75 m and the yaw NEES from 0.23 /
+0.16 / 0.03 to 0.31 / 0.30 / 0.29 (1 is consistent; still too cautious), position NEES 3.9 /
+3.8 / 3.3 -> 3.9 / 5.3 / 5.3.
 
 A monocular point still drops its old observations and lives on with the rest: marginalised,
 a depth from a degree or two of parallax locked into the prior (``leaving``).
@@ -86,13 +89,13 @@ class LandmarkConfig:
     # at midnight) but seldom twice, and their stereo depths are random. Hybrid stereo + IMU
     # at midnight: 348 m ATE with 0, 94 m with 1, 19.5 m with 2
     min_track_age: int = 2
-    # the sigma of a leaving stereo point's observations as they enter the prior, times the
-    # root of their number (``LandmarkWindow._folded``). 60 s drives, stereo + IMU, odometry
-    # ATE day / dusk / night and position | yaw NEES: 1: 0.39 / 0.56 / 0.71 m, 4.4 / 19 / 22 |
-    # 1.4 / 0.9 / 0.7; 2: 0.28 / 0.48 / 0.70 m, 3.2 / 10 / 8.9 | 0.6 / 0.6 / 0.4; 4: 0.21 /
-    # 0.43 / 0.72 m, 3.7 / 5.5 / 5.6 | 0.2 / 0.2 / 0.3; 1000 (dropped): 0.20 / 0.39 / 0.68 m,
-    # 3.0 / 3.3 / 2.8 | 0.1 / 0.1 / 0.04. Linearised once and for all, the folded
-    # observations cost accuracy; 4 is the least inflation whose position NEES is below 9
+    # the sigma of a retiring stereo point's observations as they are folded into the prior,
+    # times the root of their number (``LandmarkWindow._folded``). 60 s drives, stereo + IMU,
+    # odometry ATE day / dusk / night and position | yaw NEES, measured with points that were
+    # marginalised as they retired: 1: 0.39 / 0.56 / 0.71 m, 4.4 / 19 / 22 | 1.4 / 0.9 /
+    # 0.7; 2: 0.28 / 0.48 / 0.70 m, 3.2 / 10 / 8.9 | 0.6 / 0.6 / 0.4; 4: 0.21 / 0.43 /
+    # 0.72 m, 3.7 / 5.5 / 5.6 | 0.2 / 0.2 / 0.3; 1000: 0.20 / 0.39 / 0.68 m, 3.0 / 3.3 / 2.8 |
+    # 0.1 / 0.1 / 0.04. 4 is the least inflation whose position NEES stays below 9
     fold_sigma_scale: float = 4.0
 
 
@@ -130,9 +133,10 @@ class LandmarkWindow:
         self._keys = {}       # track id -> its point's key L(n)
         self._first = {}      # track id -> keyframe of its point's first observation
         self._pending = {}    # track id -> [(k, u, v, camera pose in world)] before a point
-        self._priors = {}     # track id -> smoother slot of its point's prior
+        self._priors = {}     # track id -> smoother slot of its live point's prior
         self._slots = {}      # track id -> [(keyframe, smoother slot)] of its observations
-        self._stereo = set()  # track ids whose point has a stereo observation
+        self._retired = {}    # key -> (first keyframe, prior slot) of a retired stereo point
+        self._stereo = set()  # track ids whose point started from a stereo depth
         self._placed = []     # (track id, keyframe or None for a prior) per factor handed out
         self._observed = set()
         self._ended = set()   # track ids gated out: never used again
@@ -151,8 +155,9 @@ class LandmarkWindow:
         """
         Factors and new values for keyframe ``index``'s tracks (a TrackedFrame) at that pose.
 
-        Returns (factors, values, landmark keys seen); the smoother stamps those keys with
-        the keyframe's time.
+        Returns (factors, values, [(point key, keyframe whose time it is stamped with)]):
+        a point from a stereo depth carries its first keyframe's time, so that the smoother
+        marginalises it with that keyframe; a monocular one its newest observation's.
         """
         self._observed.add(index)
         if self._ended and len(tracked):
@@ -179,15 +184,19 @@ class LandmarkWindow:
                 new.append((track_id, u, v, right_u))
             elif self._consistent(track_id, u, v, T_world_cam, sigma):
                 factors.append(self._factor(index, track_id, u, v, right_u))
-                seen.append(self._keys[track_id])
+                seen.append(self._stamp(track_id, index))
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
         for track_id, u, v, right_u in new[:max(0, self.config.max_points - len(seen))]:
             if self._start(track_id, index, u, v, right_u, T_world_cam, values, factors):
-                seen.append(self._keys[track_id])
+                seen.append(self._stamp(track_id, index))
         self.counts['landmarks'] = len(self._points)
         self.counts['observations'] = len(factors)
         return factors, values, seen
+
+    def _stamp(self, track_id, index):
+        key = self._keys[track_id]
+        return key, self._first[track_id] if track_id in self._stereo else index
 
     def _start(self, track_id, index, u, v, right_u, T_world_cam, values, factors):
         """Create the track's point if its depth is known now; return whether it was."""
@@ -205,6 +214,7 @@ class LandmarkWindow:
         else:
             observations = [(index, u, v, right_u)]
             self._pending.pop(track_id, None)
+            self._stereo.add(track_id)
         self._points[track_id] = point
         self._keys[track_id] = key = L(self._serial)
         self._serial += 1  # never reused, not even after a reset: keys stay unique
@@ -222,8 +232,6 @@ class LandmarkWindow:
     def _factor(self, index, track_id, u, v, right_u):
         measurement = (u, v, right_u, self._noise[0])
         self._placed.append((track_id, index, measurement))
-        if right_u is not None:
-            self._stereo.add(track_id)
         return self._projection(index, self._keys[track_id], measurement, self._noise[1:])
 
     def _projection(self, index, key, measurement, models):
@@ -239,7 +247,7 @@ class LandmarkWindow:
 
     def _folded(self, key, observations):
         """
-        Return the factors with which a leaving point's observations enter the prior.
+        Return the factors with which a retiring point's observations enter the prior.
 
         Their sigma grows with the root of their number: one track's errors are correlated
         from frame to frame (KLT follows its patch's drift), so its n observations are worth
@@ -301,26 +309,32 @@ class LandmarkWindow:
                 self._slots.setdefault(track_id, []).append((index, slot, measurement))
         self._placed = []
 
-    def leaving(self, first_kept):
+    def leaving(self, first_kept, marginalised):
         """
-        Return (slots to remove, point keys to marginalise, factors to add) at ``first_kept``.
+        Return (slots to remove, factors to add) before the smoother's next update.
 
         For the points whose first observation is older than keyframe ``first_kept``. A
-        stereo one leaves: its prior and observations are removed, and its observations come
-        back as the factors to add (``_folded``), with which the smoother marginalises it in
-        the same update. A monocular one loses the observations older than ``first_kept``
-        and leaves, with its prior alone, once none is left. Marginalised, such a point locked
-        a wrong depth into the prior (day, one camera: the accelerometer bias ran off, 12.9 m
-        ATE against 0.22 m), and restarting its track waited for parallax again (0.68 m).
+        point from a stereo depth retires: its observations are removed and come back, less
+        certain, as factors to add (``_folded``) on the same point, which takes no new ones
+        (its track may start a new point). It stays until the smoother drops its first
+        keyframe (one of ``marginalised``, the keyframes the next update drops; its stamp
+        says so), and leaves with it, its prior removed. GTSAM's fixed-lag smoother raised
+        from its variable index when points were marginalised before their keyframes.
+
+        A monocular point loses its observations older than ``first_kept`` and is forgotten
+        once none is left (it leaves, with its prior alone, by its stamp). Marginalised, such
+        a point locked a wrong depth into the prior (day, one camera: the accelerometer bias
+        ran off, 12.9 m ATE against 0.22 m), and restarting its track waited for parallax
+        again (0.68 m).
         """
-        slots, keys, folded = [], [], []
+        slots, folded = [], []
         for track_id in [t for t, k in self._first.items() if k < first_kept]:
             observations = self._slots.pop(track_id, [])
             if track_id in self._stereo:
-                prior = self._priors.pop(track_id, None)
-                slots += [slot for _, slot, _ in observations] + (
-                    [prior] if prior is not None else [])
-                folded += self._folded(self._keys[track_id], observations)
+                key = self._keys[track_id]
+                slots += [slot for _, slot, _ in observations]
+                folded += self._folded(key, observations)
+                self._retired[key] = (self._first[track_id], self._priors.pop(track_id, None))
             else:
                 slots += [slot for k, slot, _ in observations if k < first_kept]
                 kept = [o for o in observations if o[0] >= first_kept]
@@ -329,7 +343,11 @@ class LandmarkWindow:
                     self._first[track_id] = min(k for k, _, _ in kept)
                     continue
                 self._priors.pop(track_id, None)
-            keys.append(self._forget(track_id))
+            self._forget(track_id)
+        for key, (first, prior) in list(self._retired.items()):
+            if first in marginalised:
+                del self._retired[key]
+                slots += [prior] if prior is not None else []
         self._observed = {k for k in self._observed if k >= first_kept}
         for track_id, pending in list(self._pending.items()):
             pending = [o for o in pending if o[0] >= first_kept]
@@ -337,13 +355,12 @@ class LandmarkWindow:
                 self._pending[track_id] = pending
             else:
                 del self._pending[track_id]
-        return slots, keys, folded
+        return slots, folded
 
     def _forget(self, track_id):
-        """Drop a leaving point's bookkeeping (its track may start another); return its key."""
+        """Drop a leaving point's bookkeeping: its track may start another."""
         self._stereo.discard(track_id)
-        del self._first[track_id], self._points[track_id]
-        return self._keys.pop(track_id)
+        del self._first[track_id], self._points[track_id], self._keys[track_id]
 
     def refresh(self, estimate):
         """Take the points' positions from the smoother's solution (for gating and starts)."""

@@ -243,8 +243,7 @@ class SlidingWindowSmoother:
         values.insert(X(k), pose)
         values.insert(V(k), np.asarray(velocity, float))
         values.insert(B(k), last.bias)
-        factors, new_points, point_keys, (remove, leaving, folded) = seen or (
-            [], None, [], ([], [], []))
+        factors, new_points, point_stamps, (remove, folded) = seen or ([], None, {}, ([], []))
         for factor in folded:  # before first_landmark: the window does not track them
             graph.add(factor)
         first_landmark = graph.size()
@@ -253,17 +252,20 @@ class SlidingWindowSmoother:
         if new_points is not None:
             values.insert(new_points)
         try:
-            self._update(graph, values, k, t_ns, remove, point_keys, leaving)
+            self._update(graph, values, k, t_ns, remove, point_stamps)
             if seen is not None:
                 self.landmarks.placed(
                     list(self._smoother.getISAM2Result().getNewFactorsIndices())[first_landmark:])
             self._read(k, t_ns)
             if seen is not None:
                 self.landmarks.refresh(self._smoother.calculateEstimate())
-        except RuntimeError as err:
+        # GTSAM raises ValueError from its variable index when a marginalisation leaves the
+        # Bayes tree inconsistent (it did for points marginalised before their keyframes):
+        # re-seeding beats losing the node
+        except (RuntimeError, ValueError) as err:
             try:
                 self._recover(k, t_ns, pose, velocity, err)
-            except RuntimeError as again:
+            except (RuntimeError, ValueError) as again:
                 raise EstimatorError(f'smoother failed and could not re-seed: {again}') from err
             return True
         return False
@@ -288,11 +290,10 @@ class SlidingWindowSmoother:
 
     def _landmark_measurements(self, k, t_ns, tracks, pose):
         """
-        Return keyframe k's landmark factors, new point values, point keys and removals.
+        Return keyframe k's landmark factors, new point values, point stamps and removals.
 
-        The removals are (slots to remove, keys to marginalise, factors folded into the
-        prior); None without tracks. The points first seen before the landmark
-        window leave in this update (module docstring of backend.landmarks).
+        Point stamps: {key: ns}; removals: (slots to remove, factors folded into the prior).
+        None without tracks. Module docstring of backend.landmarks for which points leave.
         """
         if tracks is None or self.landmarks is None:
             return None
@@ -300,26 +301,34 @@ class SlidingWindowSmoother:
         span_s = min(self.backend.lag_s, window.config.window_s)
         kept_from_ns = t_ns - span_s * 1e9 + 1e6
         remove = window.leaving(min((i for i, t in self._stamps.items() if t >= kept_from_ns),
-                                    default=k))
+                                    default=k), set(self._leaving(t_ns)))
         previous, current = tracks
-        factors, values, keys = [], gtsam.Values(), []
+        factors, values, seen = [], gtsam.Values(), []
         if not window.observed(k - 1) and self._stamps.get(k - 1, 0) >= kept_from_ns:
             f, v, seen = window.observe(k - 1, previous, self._last.nav.pose().matrix())
-            factors, keys = f, seen
+            factors = f
             values.insert(v)
-        f, v, seen = window.observe(k, current, pose.matrix())
+        f, v, now = window.observe(k, current, pose.matrix())
         values.insert(v)
-        return factors + f, values, sorted(set(keys + seen)), remove
+        stamps = {}
+        for key, index in seen + now:  # a point seen in both frames: the newer stamp
+            stamps[key] = max(stamps.get(key, 0), self._stamps.get(index, t_ns))
+        return factors + f, values, stamps, remove
 
-    def _update(self, graph, values, index, t_ns, remove=(), point_keys=(), leaving=()):
+    def _leaving(self, t_ns):
+        """Return the keyframes the next update marginalises, as GTSAM decides it (seconds)."""
+        return [i for i, t in self._stamps.items()
+                if t * 1e-9 < t_ns * 1e-9 - self.backend.lag_s]
+
+    def _update(self, graph, values, index, t_ns, remove=(), point_stamps=None):
         stamps = gtsam.FixedLagSmootherKeyTimestampMap()
-        for key in (X(index), V(index), B(index), *point_keys):
+        for key in (X(index), V(index), B(index)):
             stamps.insert((key, t_ns * 1e-9))
-        for key in leaving:  # stamped before the lag: marginalised in this update
-            stamps.insert((key, t_ns * 1e-9 - self.backend.lag_s - 1.0))
-        self._stamps[index] = t_ns
-        for old in [i for i, t in self._stamps.items() if t < t_ns - self.backend.lag_s * 1e9]:
+        for key, stamp_ns in (point_stamps or {}).items():
+            stamps.insert((key, stamp_ns * 1e-9))
+        for old in self._leaving(t_ns):
             del self._stamps[old]  # marginalised in this update
+        self._stamps[index] = t_ns
         start = time.perf_counter()
         self._smoother.update(graph, values, stamps, list(remove))
         self.update_ms.append((time.perf_counter() - start) * 1e3)

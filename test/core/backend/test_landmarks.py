@@ -84,7 +84,7 @@ def test_a_point_starts_only_from_a_track_followed_for_two_frames():
         assert factors == [] and keys == []
     _, values, keys = window.observe(2, frame(2, [7], [[320.0, 240.0]], [300.0], age=2),
                                      np.eye(4))
-    np.testing.assert_allclose(values.atPoint3(keys[0]), [0.0, 0.0, 10.0])
+    np.testing.assert_allclose(values.atPoint3(keys[0][0]), [0.0, 0.0, 10.0])
 
 
 def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
@@ -93,7 +93,7 @@ def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
     factors, values, keys = window.observe(0, frame(0, [7], [[320.0, 240.0]], [300.0]),
                                            np.eye(4))
     assert len(keys) == 1 and len(factors) == 2  # the weak prior and the stereo factor
-    np.testing.assert_allclose(values.atPoint3(keys[0]), [0.0, 0.0, 10.0])
+    np.testing.assert_allclose(values.atPoint3(keys[0][0]), [0.0, 0.0, 10.0])
     # the camera moved 1 m forward: the point is still straight ahead, a match 30 px off is
     # not the same point
     forward = np.eye(4)
@@ -120,34 +120,38 @@ def test_one_camera_waits_for_parallax_then_uses_every_observation():
     assert poses[0][0] == [] and poses[1][0] == []
     factors, values, keys = poses[2]
     assert len(factors) == 4  # prior + the three observations, the early ones included
-    np.testing.assert_allclose(values.atPoint3(keys[0]), point, atol=1e-6)
+    np.testing.assert_allclose(values.atPoint3(keys[0][0]), point, atol=1e-6)
 
 
-def test_a_stereo_point_leaves_with_its_first_keyframe_folded_in_and_its_track_goes_on():
+def test_a_stereo_point_retires_folded_in_and_leaves_with_its_first_keyframe():
     window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
-    factors, _, keys = window.observe(0, frame(0, [1, 2], [[320.0, 240.0], [100.0, 200.0]],
-                                               [300.0, 80.0]), np.eye(4))
+    factors, _, stamps = window.observe(0, frame(0, [1, 2], [[320.0, 240.0], [100.0, 200.0]],
+                                                 [300.0, 80.0]), np.eye(4))
     window.placed(list(range(len(factors))))  # slots 0..3: prior, factor, prior, factor
+    keys = [key for key, _ in stamps]
     factors, _, again = window.observe(1, frame(1, [1], [[320.0, 240.0]], [300.0]), np.eye(4))
     window.placed([10])
-    assert again == keys[:1] and len(factors) == 1  # the same point, one more observation
-    # keyframe 0 leaves the window: both points go. Their priors and observations are
-    # removed, and the observations come back, less certain, to be marginalised with them:
-    # point 1's two at 4 x 0.25 px x sqrt(2), point 2's one at 4 x 0.25 px
-    slots, leaving, folded = window.leaving(1)
-    assert sorted(slots) == [0, 1, 2, 3, 10] and sorted(leaving) == sorted(keys)
-    assert 1 not in window and 2 not in window
+    # the same point, one more observation; it keeps its first keyframe's stamp, so that the
+    # smoother marginalises it with that keyframe
+    assert again == [(keys[0], 0)] and len(factors) == 1
+    # keyframe 0 leaves the landmark window: both points retire. Their observations are
+    # removed and come back, less certain: point 1's two at 4 x 0.25 px x sqrt(2), point
+    # 2's one at 4 x 0.25 px
+    slots, folded = window.leaving(1, marginalised=set())
+    assert sorted(slots) == [1, 3, 10] and 1 not in window and 2 not in window
     sigmas = sorted((f.keys()[1], round(f.noiseModel().noise().sigmas()[0], 6)) for f in folded)
     assert sigmas == sorted([(keys[0], round(2 ** 0.5, 6))] * 2 + [(keys[1], 1.0)])
     # track 1 goes on: a new point with a new key, from this observation on
     factors, values, new = window.observe(2, frame(2, [1], [[320.0, 240.0]], [300.0]),
                                           np.eye(4))
-    assert len(new) == 1 and new[0] not in keys and len(factors) == 2 and 1 in window
-    np.testing.assert_allclose(values.atPoint3(new[0]), [0.0, 0.0, 10.0])
+    assert len(new) == 1 and new[0][0] not in keys and len(factors) == 2 and 1 in window
+    np.testing.assert_allclose(values.atPoint3(new[0][0]), [0.0, 0.0, 10.0])
     window.placed([11, 12])
-    assert window.leaving(2) == ([], [], [])
-    slots, leaving, _ = window.leaving(3)
-    assert sorted(slots) == [11, 12] and leaving == new
+    # the smoother drops keyframe 0: the retired points go with it, their priors removed
+    # first (marginalised, thousands of them would add up to a position fix)
+    assert sorted(window.leaving(2, marginalised={0})[0]) == [0, 2]
+    slots, _ = window.leaving(3, marginalised={1})
+    assert slots == [12]  # the new point retires: its observation, not its prior
 
 
 def test_a_monocular_point_drops_its_old_observations_and_lives_on():
@@ -159,12 +163,13 @@ def test_a_monocular_point_drops_its_old_observations_and_lives_on():
         T = np.eye(4)
         T[0, 3] = x
         uv = K @ (point - [x, 0.0, 0.0])
-        factors, _, keys = window.observe(i, frame(i, [3], [uv[:2] / uv[2]]), T)
+        factors, _, stamps = window.observe(i, frame(i, [3], [uv[:2] / uv[2]]), T)
         window.placed([next(slot) for _ in factors])
+    assert stamps == [(stamps[0][0], 2)]  # stamped with its newest observation
     # triangulated at keyframe 1 (prior 0, observations 1 and 2), observed again at 2 (3)
-    assert window.leaving(1) == ([1], [], [])  # keyframe 0's observation only
-    assert window.leaving(2) == ([2], [], [])
-    assert window.leaving(3) == ([3], keys, [])  # the last one: it leaves with its prior
+    assert window.leaving(1, {0}) == ([1], [])  # keyframe 0's observation only
+    assert window.leaving(2, {1}) == ([2], [])
+    assert window.leaving(3, {2}) == ([3], []) and 3 not in window  # it leaves by its stamp
 
 
 def test_without_imu_the_window_stays_chained(tmp_path):
