@@ -172,17 +172,22 @@ def test_a_monocular_point_drops_its_old_observations_and_lives_on():
     assert window.leaving(3, {2}) == ([3], []) and 3 not in window  # it leaves by its stamp
 
 
-def test_without_imu_the_window_stays_chained(tmp_path):
+@pytest.mark.parametrize('frontend', ['tracks', 'hybrid'])
+def test_without_imu_the_window_stays_chained(tmp_path, frontend):
     """KITTI odometry has no IMU: the pairwise pose chains keyframes whose points have left."""
     from brightvo_core.cli import main
+    from brightvo_core.types import EstimatorStatus
 
     root = shared_path('kitti_odometry_head', 'dataset')
     bag = tmp_path / 'kitti.mcap'
     assert main(['convert', 'kitti', '--odometry', str(root), '--sequence', '01', '--out',
                  str(bag)]) == 0
     config = runner.bag_extrinsics(bag, load_config(ROOT / 'config' / 'kitti.yaml'))
-    result = runner.run_pass(bag, config, runner.make_frontend('tracks', bag, config))
+    result = runner.run_pass(bag, config, runner.make_frontend(frontend, bag, config))
     assert len(result.states) == 51  # one pose per image
+    # no update failed: with points marginalised before their keyframes, GTSAM's fixed-lag
+    # smoother raised from its variable index here (hybrid, keyframe 12)
+    assert EstimatorStatus.DEGRADED not in {s.status for s in result.states}
     smoother = runner.metrics_against(result.states, result.ground_truth, config)
     # measured 1.88 m over 51.8 m (pairwise: 1.79 m); with the chain cut it floated to 6.0 m
     assert smoother['ate_rmse_m'] < 3.0, smoother
