@@ -23,6 +23,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 
 from brightvo_core import __version__
@@ -377,7 +378,8 @@ def cmd_train(args):
                          turn_weight=args.turn_weight, seed=args.seed, workers=args.workers)
     best = train(model, args.train, args.val or [], args.out, config, pretrained=args.pretrained,
                  resume=args.resume, device=args.device, init=args.init)
-    print(f'{args.out}: best validation loss {best:.4f} (best.safetensors, metrics.csv)')
+    if os.environ.get('RANK', '0') == '0':  # under torchrun, the other ranks hold no result
+        print(f'{args.out}: best validation loss {best:.4f} (best.safetensors, metrics.csv)')
     return 0
 
 

@@ -137,7 +137,7 @@ class LandmarkWindow:
         self._slots = {}      # track id -> [(keyframe, smoother slot)] of its observations
         self._retired = {}    # key -> (first keyframe, prior slot) of a retired stereo point
         self._stereo = set()  # track ids whose point started from a stereo depth
-        self._placed = []     # (track id, keyframe or None for a prior) per factor handed out
+        self._placed = []     # (track id, keyframe or None for a prior, measurement) per factor
         self._observed = set()
         self._ended = set()   # track ids gated out: never used again
 
