@@ -27,12 +27,18 @@ from the root:
 """
 
 import argparse
+import functools
 
 from brightvo_core.evaluation.plots import top_view_axes
 from brightvo_core.fileio import atomic_output
 from brightvo_core.vonet.checkpoint import load_checkpoint
 from brightvo_core.vonet.data import SequencePairs
 from brightvo_core.vonet.training import sequence_figures
+
+
+@functools.cache  # a baseline of the same input size scores the frames already loaded
+def load(spec, height, width):
+    return SequencePairs.load(spec, height, width)
 
 
 def score(path, specs):
@@ -44,7 +50,7 @@ def score(path, specs):
           f'{"NEES":>7}')
     figures = []
     for spec in specs:
-        seq = SequencePairs.load(spec, config.image_height, config.image_width)
+        seq = load(spec, config.image_height, config.image_width)
         f = dict(sequence_figures(model, seq), truth=seq.poses)
         print(f'{spec:<44} {f["loss"]:7.3f} {f["t_rel_pct"]:8.2f} '
               f'{f["r_rel_deg_per_100m"]:8.2f} {f["ate_m"]:7.2f} {f["nees"]:7.2f}', flush=True)

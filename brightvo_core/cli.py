@@ -390,9 +390,8 @@ def _train_model_config(args):
 
     given = {'size': args.model, 'fusion': args.fusion, 'image_height': args.height,
              'image_width': args.width}
-    if not args.init:
-        defaults = {'size': 'tiny', 'fusion': 'early', 'image_height': 224, 'image_width': 224}
-        return ModelConfig(**{k: v if v is not None else defaults[k] for k, v in given.items()})
+    if not args.init:  # ModelConfig's defaults for the options left out
+        return ModelConfig(**{k: v for k, v in given.items() if v is not None})
     config = ModelConfig.from_json(read_metadata(args.init)['config'])
     for key, value in given.items():
         if value is not None and value != getattr(config, key):

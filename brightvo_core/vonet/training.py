@@ -257,18 +257,16 @@ def _train(model_config, train_specs, val_specs, out_dir, config, start, resume,
 
 def _initial_model(model_config, train_set, pretrained, init, log):
     """Return the network to train: fresh, on pretrained backbone weights, or a checkpoint's."""
-    model = BrightVONet(model_config)
     if init:
         if pretrained:
             raise BrightVOError('--init and --pretrained both give starting weights; pass one')
-        start, config, _ = load_checkpoint(init)
+        model, config, _ = load_checkpoint(init)
         if config != model_config:
             raise ModelError(f'{init}: is a {config.size} {config.fusion} network at '
                              f'{config.image_height}x{config.image_width}; fine-tune it with '
                              'the same model options')
-        # its own target statistics too: the head's outputs are in their units
-        model.load_state_dict(start.state_dict())
-        return model
+        return model  # with its own target statistics: the head's outputs are in their units
+    model = BrightVONet(model_config)
     if pretrained:
         report = load_backbone(model, pretrained)
         if log:
