@@ -264,22 +264,22 @@ def _print_run_summary(args, out, fused, metrics, timing, plotted):
 
 
 def add_run(sub):
-    from brightvo_core.frontends import FRONTENDS
+    from brightvo_core.frontends import DEFAULT_FRONTEND, FRONTENDS
 
     p = sub.add_parser('run', help='estimate odometry over a ROS 2 bag',
                        description='Stream a bag (camera + IMU) through the pipeline; write '
                                    'the trajectory, an odometry bag, metrics and timings.')
     p.add_argument('bag', help='.mcap / .db3 file or rosbag2 folder')
     p.add_argument('--config', help='parameter YAML (e.g. config/sim.yaml)')
-    p.add_argument('--frontend', choices=FRONTENDS, default='geometric',
-                   help='front end (default geometric)')
+    p.add_argument('--frontend', choices=FRONTENDS, default=DEFAULT_FRONTEND,
+                   help=f'front end (default {DEFAULT_FRONTEND})')
     p.add_argument('--checkpoint', help='network checkpoint for --frontend brightvo or hybrid '
                    '(default: network.checkpoint, else the shipped demo checkpoint)')
     p.add_argument('--out', help='output folder (default runs/<bag name>)')
     p.add_argument('--no-compare', action='store_true',
                    help='skip the VO-only and IMU-only comparison passes')
     p.add_argument('--mono', action='store_true',
-                   help='ignore a right camera: the geometric front end goes monocular')
+                   help='ignore a right camera: the classical front ends go monocular')
     p.set_defaults(func=cmd_run)
 
 

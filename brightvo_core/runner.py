@@ -68,9 +68,10 @@ class RunResult:
     timings: dict
     frames_per_s: float
     interrupted: bool = False
-    frontend: str = ''  # the one that ran: 'stereo', 'geometric' (monocular), 'brightvo'
+    frontend: str = ''  # the one that ran: 'tracks', 'stereo', 'geometric' (monocular), ...
     # each stage's recent durations in ms, in order (the last 10,000: see StageTimings)
     stage_ms: dict = dataclasses.field(default_factory=dict)
+    stereo: bool = False  # whether it read the right camera
 
 
 def bag_extrinsics(path, config):
@@ -240,7 +241,8 @@ def run_pass(path, config, frontend, progress=None):
     return RunResult(config.backend.mode, states, truth, counters, timings.summary(),
                      counters.get('frames', 0) / max(elapsed, 1e-9), interrupted,
                      getattr(frontend, 'name', ''),
-                     {stage: timings.values(stage) for stage in timings.summary()})
+                     {stage: timings.values(stage) for stage in timings.summary()},
+                     right_topic is not None)
 
 
 def deliver(pipeline, released):
@@ -337,6 +339,7 @@ def peak_rss_mb():
 def summarise(fused, comparisons, config, frontend_name):
     """metrics.json and timing.json contents."""
     metrics = {'frontend': frontend_name, 'frontend_in_use': fused.frontend,
+               'stereo': fused.stereo,
                'alignment': config.evaluation.alignment,
                'ground_truth': bool(fused.ground_truth), 'frames': len(fused.states),
                'interrupted': fused.interrupted, 'counters': fused.counters}

@@ -22,7 +22,7 @@ only the node has. An invalid value stops the node with a clear message.
 from dataclasses import dataclass
 
 from brightvo_core.config import BrightVOConfig, config_from_dict, flatten_config
-from brightvo_core.frontends import FRONTENDS
+from brightvo_core.frontends import DEFAULT_FRONTEND, FRONTENDS
 from rcl_interfaces.msg import ParameterDescriptor
 
 
@@ -32,7 +32,7 @@ class NodeOptions:
 
     image_transport: str = 'raw'
     publish_tf: bool = True
-    frontend: str = 'geometric'
+    frontend: str = DEFAULT_FRONTEND
     path_max_length: int = 2000
     extrinsics_from_tf: bool = True
     tf_timeout_s: float = 2.0
@@ -47,10 +47,10 @@ NODE_DESCRIPTIONS = {
     'image_transport': 'raw (sensor_msgs/Image on "image") or compressed '
                        '(sensor_msgs/CompressedImage on "image/compressed")',
     'publish_tf': 'broadcast odom_frame -> base_frame (false when robot_localization fuses us)',
-    'frontend': 'front end: geometric (classical pairwise, stereo when a right camera '
-                'exists), tracks (feature tracks as landmarks in the smoother, stereo when a '
-                'right camera exists), brightvo (the network; network.* parameters) or hybrid '
-                '(tracks and the network, each pose its own factor)',
+    'frontend': 'front end: tracks (the default: feature tracks as landmarks in the '
+                'smoother), geometric (classical pairwise), both stereo when a right camera '
+                'exists; brightvo (the network; network.* parameters) or hybrid (tracks and '
+                'the network, each pose its own factor)',
     'path_max_length': 'poses kept in the published nav_msgs/Path',
     'extrinsics_from_tf': 'look up base_frame -> camera / IMU frames in TF once at start; '
                           'false: use the extrinsics.* parameters',

@@ -45,6 +45,7 @@ import traceback
 
 from brightvo_core.errors import BrightVOError, ConfigError
 from brightvo_core.fileio import write_text_atomic
+from brightvo_core.frontends import DEFAULT_FRONTEND
 from brightvo_core.frontends import FRONTENDS as PIPELINE_FRONTENDS
 import yaml
 
@@ -72,7 +73,7 @@ class Configuration:
     """One way of running a sequence."""
 
     name: str
-    frontend: str = 'geometric'
+    frontend: str = DEFAULT_FRONTEND
     imu: bool = True
     gnss: bool = False
     checkpoint: str = ''

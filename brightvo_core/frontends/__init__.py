@@ -32,6 +32,10 @@ class RelativePoseEstimator(Protocol):
 
 
 FRONTENDS = ('geometric', 'brightvo', 'tracks', 'hybrid')
+# what `brightvo run` and the node use unless told: the classical feature tracks. On the
+# simulated suite `hybrid` measures a little better, but its network is trained on simulated
+# images only; `tracks` is the best front end that holds on real cameras (README, front ends).
+DEFAULT_FRONTEND = 'tracks'
 # those with classical geometry (they need the CameraInfo and use a right camera), and those
 # that run the network (it loads before the first frame)
 GEOMETRIC_FRONTENDS = ('geometric', 'tracks', 'hybrid')

@@ -56,7 +56,8 @@ def test_kitti_config_on_converted_kitti_odometry(tmp_path, capsys):
     assert main(['convert', 'kitti', '--odometry', str(root), '--sequence', '01',
                  '--compress', '--out', str(bag)]) == 0
     metrics = run(bag, 'kitti.yaml', tmp_path / 'run', capsys)
-    assert metrics['frontend_in_use'] == 'stereo' and metrics['frames'] == 51  # = images
+    assert metrics['frontend_in_use'] == 'tracks' and metrics['stereo']
+    assert metrics['frames'] == 51  # = images
     # trajectory.kitti in the devkit's convention: camera 0 in the first camera's frame
     ours = read_kitti(tmp_path / 'run' / 'trajectory.kitti').poses
     np.testing.assert_allclose(ours[0], np.eye(4), atol=1e-9)
@@ -87,7 +88,8 @@ def test_euroc_config_on_converted_euroc(euroc_bag, tmp_path, capsys, camera):
     # the real snippet: a MAV standing, a biased gyro, k1 = -0.28, a pair not rectified
     metrics = run(euroc_bag, 'euroc.yaml', tmp_path / 'run', capsys,
                   ['--mono'] if camera == 'mono' else [])
-    assert metrics['frontend_in_use'] == ('stereo' if camera == 'stereo' else 'geometric')
+    assert metrics['frontend_in_use'] == 'tracks'  # the default
+    assert metrics['stereo'] == (camera == 'stereo')
     assert metrics['frames'] >= 90  # 95 images
     assert metrics['counters'].get('keyframes without IMU', 0) == 0
     assert metrics['counters'].get('resets', 0) == 0
@@ -137,5 +139,6 @@ def test_euroc_rectified_from_tf_static_without_rectified_infos(euroc_bag, tmp_p
             else:
                 out.write(m.topic, m.log_t_ns, enc.odometry_sample(m.value))
     metrics = run(plain, 'euroc.yaml', tmp_path / 'run', capsys)
-    assert metrics['frontend_in_use'] == 'stereo' and metrics['frames'] >= 90
+    assert metrics['frontend_in_use'] == 'tracks' and metrics['stereo']
+    assert metrics['frames'] >= 90
     assert metrics['fused']['ate_rmse_m'] < 0.02 and metrics['fused_odom']['ate_rmse_m'] < 0.02

@@ -407,6 +407,7 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
     from brightvo_core import runner
     from brightvo_core.cli import main
     from brightvo_core.config import load_config
+    from brightvo_core.frontends import DEFAULT_FRONTEND
     mav0 = ROOT.parent / 'shared' / 'data' / 'euroc_V1_01_micro' / 'mav0'
     if not mav0.is_dir():
         pytest.skip(f'reference data not present: {mav0}')
@@ -414,7 +415,8 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
     assert main(['convert', 'euroc', str(mav0), '--out', str(bag)]) == 0
     params_file = ROOT / 'config' / 'euroc.yaml'
     config = runner.bag_extrinsics(bag, load_config(params_file))
-    result = runner.run_pass(bag, config, runner.make_frontend('geometric', bag, config))
+    # the node's default front end, and the same in the reference run
+    result = runner.run_pass(bag, config, runner.make_frontend(DEFAULT_FRONTEND, bag, config))
     reference_ate = runner.metrics_against(result.states, result.ground_truth, config,
                                            odom=True)['ate_rmse_m']
     # no tf2_ros here: the extrinsics (cam0's T_BS) come in as parameters
