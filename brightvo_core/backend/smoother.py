@@ -30,15 +30,12 @@ import logging
 import time
 
 from brightvo_core.backend import noise
+from brightvo_core.backend.odom import OdomChain
 from brightvo_core.errors import EstimatorError
 from brightvo_core.geometry import (
     covariance_gtsam_to_ros,
     invert_transform,
-    make_transform,
     pose_covariance_body_to_world,
-    rotate_pose_covariance,
-    yaw_of,
-    yaw_rotation,
 )
 from brightvo_core.imu.preintegration import preintegrate, preintegration_params
 from brightvo_core.types import EstimatorStatus, StateEstimate
@@ -77,15 +74,13 @@ class SlidingWindowSmoother:
         self.pim_params = preintegration_params(config.imu, config.extrinsics.T_body_imu)
         self._smoother = None
         self._last = None
-        self._T_odom_body = None  # survives resets: odom continues where it was
+        self._odom = OdomChain()  # survives resets: odom continues where it was
         # recent update times (bounded: a list grew by one float a keyframe for as long as
         # the node ran)
         self.update_ms = collections.deque(maxlen=_UPDATE_HISTORY)
         self.recoveries = 0
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
-        self._odom_base = None  # (T_odom_world at the last initialise, odom covariance then)
-        self._odom_cov = None   # of the newest estimate's odom pose (survives resets)
 
     def use_landmarks(self, window):
         """Take visual measurements as landmarks of feature tracks (a LandmarkWindow)."""
@@ -102,7 +97,8 @@ class SlidingWindowSmoother:
     @property
     def T_odom_body(self):
         """Return the continuous odom pose of the newest keyframe (None before the first)."""
-        return None if self._T_odom_body is None else np.array(self._T_odom_body)
+        T = self._odom.T_odom_body
+        return None if T is None else np.array(T)
 
     def _new_smoother(self):
         params = gtsam.ISAM2Params()
@@ -121,9 +117,7 @@ class SlidingWindowSmoother:
                    noise.prior_velocity(init.velocity_sigma_m_s),
                    noise.prior_bias(init.gyro_bias_sigma_rad_s,
                                     self.backend.prior_accel_bias_sigma_m_s2))
-        # a new world frame: odom goes on from where it stood, with the error it had then
-        self._odom_base = (self._T_odom_body @ invert_transform(pose.matrix()),
-                           np.zeros((6, 6)) if self._odom_cov is None else self._odom_cov)
+        self._odom.rebase(pose.matrix())  # a new world frame
         return self.estimate(status)
 
     def _seed(self, t_ns, index, pose, velocity, bias, pose_noise, velocity_noise, bias_noise):
@@ -345,32 +339,34 @@ class SlidingWindowSmoother:
 
     def _advance_odom(self, index, pose):
         """
-        Move the odom pose by the newest motion, as the current solution sees it.
+        Move the odom pose by the newest motion X(k-1) -> X(k), as the current solution sees it.
 
-        Only what the estimator cannot observe is chained: position and heading move by the
-        increment X(k-1) -> X(k) of one solution (smooth even when the solution as a whole
-        shifts), while roll and pitch are the solution's own, which gravity keeps right.
-        Chaining the whole increment let tilt errors add up into a random walk (and height
-        drift: on a 60 s drive 1.6 m against the solution's 0.3 m). Without X(k-1) in the
-        window (first state, re-seed) the previous estimate stands in, and after a reset odom
-        resumes from where it stood.
+        Without X(k-1) in the window (first state, re-seed) the previous estimate stands in,
+        and after a reset odom holds, then follows from where it stood (backend.odom).
         """
-        new = pose.matrix()
         last = self._last
-        if self._T_odom_body is None:
-            self._T_odom_body = new
-            return
-        if last is None:
+        if last is None and self._odom.T_odom_body is not None:
             return  # a fresh start: hold the odom pose, then follow from here
-        try:
-            previous = self._smoother.calculateEstimatePose3(X(index - 1)).matrix()
-        except (RuntimeError, IndexError):  # not in this window (re-seeded)
-            previous = last.nav.pose().matrix()
-        odom = self._T_odom_body
-        # the heading that takes this solution's previous pose onto the odom pose
-        R_yaw = yaw_rotation(yaw_of(odom[:3, :3] @ previous[:3, :3].T))
-        self._T_odom_body = make_transform(R_yaw @ new[:3, :3],
-                                           odom[:3, 3] + R_yaw @ (new[:3, 3] - previous[:3, 3]))
+        previous, joint = self._increment(index, last)
+        self._odom.advance(previous, pose.matrix(), joint)
+
+    def _increment(self, index, last):
+        """Return X(k-1)'s pose and the 12x12 joint covariance of X(k-1), X(k) (body tangent)."""
+        sm, new = self._smoother, X(index)
+        if last is not None and last.index == index - 1:
+            try:
+                keys = (X(index - 1), new)
+                joint = sm.getISAM2().jointMarginalCovariance(list(keys))
+                return (sm.calculateEstimatePose3(keys[0]).matrix(),
+                        np.block([[joint.at(a, b) for b in keys] for a in keys]))
+            except (RuntimeError, IndexError, ValueError):  # not in this window (re-seeded)
+                pass
+        cov = np.zeros((12, 12))
+        cov[6:, 6:] = sm.marginalCovariance(new)
+        if last is None:
+            return sm.calculateEstimatePose3(new).matrix(), cov
+        cov[:6, :6] = last.pose_covariance
+        return last.nav.pose().matrix(), cov
 
     def _recover(self, index, t_ns, pose, velocity, err):
         """Re-seed at the predicted state, trusting it less than the last good one."""
@@ -393,28 +389,9 @@ class SlidingWindowSmoother:
         pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R, last.pose_covariance))
         twist_cov = np.eye(6) * _UNKNOWN_VARIANCE
         twist_cov[:3, :3] = R.T @ self._velocity_cov @ R  # linear part in the body frame
-        self._odom_cov = self._odom_covariance(T, self._T_odom_body, pose_cov)
         return StateEstimate(last.t_ns, T, last.nav.velocity(), pose_cov,
                              last.bias.gyroscope(), last.bias.accelerometer(), status, twist_cov,
-                             self._T_odom_body, self._odom_cov)
-
-    def _odom_covariance(self, T_world_body, T_odom_body, pose_cov_ros):
-        """
-        Return the covariance of the odom pose (ROS order, odom axes).
-
-        The estimate's own, plus the odom pose's offset from the estimate: the odom chain does
-        not take the corrections the window makes to the past, so it wanders off the best
-        estimate, and the truth is most likely near the estimate. Both frames start as one
-        gauge (after a reset, odom carries the covariance it had). Without the offset the
-        odometry's NEES on the 60 s drives was 2-3x the estimate's.
-        """
-        T_odom_world, carried = self._odom_base
-        expected = T_odom_world @ T_world_body
-        offset = np.zeros(6)
-        offset[:3] = T_odom_body[:3, 3] - expected[:3, 3]
-        offset[5] = yaw_of(T_odom_body[:3, :3] @ expected[:3, :3].T)
-        return (rotate_pose_covariance(T_odom_body[:3, :3] @ T_world_body[:3, :3].T,
-                                       pose_cov_ros) + np.outer(offset, offset) + carried)
+                             self.T_odom_body, self._odom.keyframe_covariance(T, pose_cov))
 
     def predict(self, imu_segment, status):
         """IMU-rate propagation from the newest keyframe (not added to the graph)."""
@@ -422,9 +399,9 @@ class SlidingWindowSmoother:
         pim = preintegrate(imu_segment, self.pim_params, last.bias)
         nav = pim.predict(last.nav, last.bias)
         # body tangent at the prediction; the first-order growth of the pose's covariance
-        cov = last.pose_covariance + pim.preintMeasCov()[:6, :6]
+        cov_rel = pim.preintMeasCov()[:6, :6]
         return self._after_keyframe(imu_segment.t1_ns, nav.pose().matrix(), nav.velocity(),
-                                    cov, status)
+                                    last.pose_covariance + cov_rel, cov_rel, status)
 
     def follow(self, t_ns, relative_pose, status):
         """Place a frame after the newest keyframe by the front end's (metric) motion."""
@@ -433,16 +410,22 @@ class SlidingWindowSmoother:
         Ad = gtsam.Pose3(invert_transform(T_rel)).AdjointMap()  # into the new body tangent
         cov = Ad @ last.pose_covariance @ Ad.T + cov_rel
         return self._after_keyframe(t_ns, last.nav.pose().matrix() @ T_rel,
-                                    last.nav.velocity(), cov, status)
+                                    last.nav.velocity(), cov, cov_rel, status)
 
-    def _after_keyframe(self, t_ns, T, velocity, cov_body, status):
-        """Return the StateEstimate of a pose reached from the newest keyframe (odom with it)."""
+    def _after_keyframe(self, t_ns, T, velocity, cov_body, cov_rel, status):
+        """
+        Return the StateEstimate of a pose reached from the newest keyframe (odom with it).
+
+        ``cov_body``: the pose's covariance, ``cov_rel`` the motion's from the keyframe (both
+        in the new body tangent).
+        """
         last = self._last
         pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(T[:3, :3], cov_body))
-        T_odom = self._T_odom_body @ invert_transform(last.nav.pose().matrix()) @ T
+        T_odom, yaw_var = self._odom.reached(last.nav.pose().matrix(), T, cov_rel)
         return StateEstimate(t_ns, T, velocity, pose_cov, last.bias.gyroscope(),
                              last.bias.accelerometer(), status, T_odom_body=T_odom,
-                             odom_covariance_ros=self._odom_covariance(T, T_odom, pose_cov))
+                             odom_covariance_ros=self._odom.covariance(T, pose_cov, T_odom,
+                                                                       yaw_var))
 
     def health_problem(self, state):
         """Return a reason to reset when the estimate is implausible, else None."""
