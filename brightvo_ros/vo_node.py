@@ -410,8 +410,11 @@ def console_main():
     crashed (SIGSEGV) once in a few SIGINTs under load; everything is flushed and shut down by
     then, so nothing is lost by skipping it.
     """
+    import faulthandler
     import os
 
+    # should a native crash happen anyway, stderr gets every thread's Python stack
+    faulthandler.enable()
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()
