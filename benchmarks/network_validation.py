@@ -29,8 +29,7 @@ from the root:
 import argparse
 import functools
 
-from brightvo_core.evaluation.plots import top_view_axes
-from brightvo_core.fileio import atomic_output
+from brightvo_core.evaluation.plots import save_png, top_view_axes
 from brightvo_core.vonet.checkpoint import load_checkpoint
 from brightvo_core.vonet.data import SequencePairs
 from brightvo_core.vonet.training import sequence_figures
@@ -81,9 +80,7 @@ def plot(specs, runs, path):
         ax.legend(fontsize=7, loc='best')
     fig.suptitle('network alone, relative poses chained from the first true pose (m)')
     fig.tight_layout()
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format='png')
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def main():

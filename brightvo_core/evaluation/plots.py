@@ -18,6 +18,15 @@ from brightvo_core.fileio import atomic_output
 import numpy as np
 
 
+def save_png(fig, path):
+    """Write a matplotlib figure as PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
+
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format='png')
+    plt.close(fig)
+
+
 def top_view_axes(positions):
     """Pick the two axes the path spreads over most: x-y for REP-103 odom, x-z for KITTI."""
     spans = np.ptp(np.asarray(positions), axis=0)
@@ -46,6 +55,4 @@ def plot_top_view(est_aligned, ref, errors_m, path, title):
     ax.grid(True, lw=0.3)
     ax.legend(loc='best', fontsize=8)
     fig.tight_layout()
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format='png')
-    plt.close(fig)
+    save_png(fig, path)

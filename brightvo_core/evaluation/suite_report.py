@@ -25,7 +25,7 @@ the same runs; DIR/results.json has every row. Quoted figures are labelled as su
 import html
 import math
 
-from brightvo_core.fileio import atomic_output, write_text_atomic
+from brightvo_core.fileio import write_text_atomic
 import numpy as np
 
 
@@ -163,7 +163,7 @@ def plot(suite, tracks, path, kind):
     """One panel per sequence: top views (kind 'top') or error vs distance ('error')."""
     import matplotlib
     matplotlib.use('Agg')
-    from brightvo_core.evaluation.plots import top_view_axes
+    from brightvo_core.evaluation.plots import save_png, top_view_axes
     import matplotlib.pyplot as plt
 
     n = len(suite.sequences)
@@ -203,9 +203,7 @@ def plot(suite, tracks, path, kind):
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
     fig.tight_layout()
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format='png')
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def write_report(suite, rows, tracks, out_dir):
