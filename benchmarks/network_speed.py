@@ -93,10 +93,10 @@ def plot(times, path):
     keys = list(times)
     fig, ax = plt.subplots(figsize=(max(6, 0.5 * len(keys)), 4.5), dpi=110)
     modes = list(dict.fromkeys(mode for _, _, mode in keys))
-    ax.bar(range(len(keys)), [np.median(times[k]) for k in keys],
-           color=[f'C{modes.index(mode)}' for _, _, mode in keys])
-    ax.set_xticks(range(len(keys)), [f'{s}\n{h}x{w}\n{m}' for s, (h, w), m in keys],
-                  fontsize=7)
+    bars = ax.bar(range(len(keys)), [np.median(times[k]) for k in keys],
+                  color=[f'C{modes.index(mode)}' for _, _, mode in keys])
+    ax.set_xticks(range(len(keys)), [f'{s}\n{h}x{w}' for s, (h, w), _ in keys], fontsize=7)
+    ax.legend([bars[[k[2] for k in keys].index(mode)] for mode in modes], modes)
     ax.set_ylabel('median ms per frame pair (batch 1)')
     ax.set_title('BrightVO inference on this machine, by model, input and mode')
     ax.grid(True, axis='y', lw=0.3)
