@@ -210,7 +210,9 @@ class BackendConfig:
 
     # fused: front end + IMU; vo: front end only; imu: IMU dead reckoning (for comparisons)
     mode: str = 'fused'
-    lag_s: float = 2.0
+    # 1.5 s: the landmarks' 1 s of observations and half a second of IMU before them.
+    # Against 2 s, 28 % fewer factors in the window at the same ATE (60 s drives, tracks)
+    lag_s: float = 1.5
     # QR: measured robust without an absolute reference where Cholesky became indeterminate
     factorization: str = 'QR'
     # The first state fixes the odom frame's origin and yaw; roll/pitch come from gravity.

@@ -75,9 +75,11 @@ class TrainConfig:
     nll_beta: float = 0.5
     augment: float = 0.5
     max_steps_per_epoch: int = 0
-    # pairs over which the variances are calibrated: the smoother's 2 s lag at 10 Hz. A
-    # network's errors on consecutive pairs are correlated (mostly a bias), so variances that
-    # fit pair by pair are ~window times too small for the motion summed over the lag
+    # pairs over which the variances are calibrated: about the smoother's lag at 10 Hz (2 s
+    # when the demo checkpoint was calibrated, 1.5 s since). A network's errors on
+    # consecutive pairs are correlated (mostly a bias), so variances that fit pair by pair are
+    # ~window times too small for the motion summed over the lag; a window longer than the
+    # lag errs on the cautious side
     calibration_window: int = 20
     # weight of the auxiliary optical-flow loss (``vonet.flow``) on pairs with true depth; 0
     # trains on poses alone
