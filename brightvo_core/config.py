@@ -215,6 +215,15 @@ class BackendConfig:
     lag_s: float = 1.5
     # QR: measured robust without an absolute reference where Cholesky became indeterminate
     factorization: str = 'QR'
+    # ISAM2 relinearises a variable once its estimate moved this far from the point it was
+    # linearised at (tangent units: rad, m, m/s). A point from a stereo depth, metres
+    # uncertain along its ray, waits for stereo_point_relinearize_m. 60 s stereo + IMU drives,
+    # odometry ATE day / dusk / night / rain: 0.272 / 0.454 / 0.749 / 0.756 m at 0.01 m,
+    # 0.253 / 0.434 / 0.709 / 0.750 m at 0.1 m; 0.2 m was better still on those (0.19 / 0.44 /
+    # 0.68 / 0.69 m) but a start while cruising ended 0.63 m off against 0.24 m. A single
+    # camera's points keep the common threshold (at 0.2 m by day: 1.06 m against 0.51 m)
+    relinearize_threshold: float = 0.01
+    stereo_point_relinearize_m: float = 0.1
     # The first state fixes the odom frame's origin and yaw; roll/pitch come from gravity.
     prior_position_sigma_m: float = 1e-3
     prior_yaw_sigma_rad: float = 1e-3

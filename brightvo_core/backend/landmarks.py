@@ -123,6 +123,11 @@ class LandmarkWindow:
         self._serial = 0  # the next point's key L(n)
         self.clear()
 
+    @property
+    def stereo(self):
+        """Whether points start from stereo depths (a rectified pair), not triangulation."""
+        return self.baseline_m > 0
+
     def _robust(self, unit):
         return gtsam.noiseModel.Robust.Create(
             gtsam.noiseModel.mEstimator.Huber.Create(self.config.huber_k), unit)
@@ -175,7 +180,7 @@ class LandmarkWindow:
                                                   strict=True):
             if track_id in self._ended:
                 continue
-            stereo = self.baseline_m > 0 and np.isfinite(right_u) and (
+            stereo = self.stereo and np.isfinite(right_u) and (
                 u - right_u >= self.config.min_disparity_px)
             right_u = right_u if stereo else None
             if track_id not in self._points:

@@ -103,9 +103,21 @@ class SlidingWindowSmoother:
     def _new_smoother(self):
         params = gtsam.ISAM2Params()
         params.setFactorization(self.backend.factorization)
-        params.setRelinearizeThreshold(0.01)
+        params.setRelinearizeThreshold(self._relinearisation_thresholds())
         params.relinearizeSkip = 1
         return gtsam.IncrementalFixedLagSmoother(self.backend.lag_s, params)
+
+    def _relinearisation_thresholds(self):
+        """One threshold for every variable, or per kind with stereo points (config)."""
+        common = self.backend.relinearize_threshold
+        if self.landmarks is None or not self.landmarks.stereo:
+            return common
+        thresholds = gtsam.ISAM2ThresholdMap()
+        # every kind of key in the graph needs an entry (GTSAM looks them up unchecked)
+        for kind, dim, value in (('x', 6, common), ('v', 3, common), ('b', 6, common),
+                                 ('l', 3, self.backend.stereo_point_relinearize_m)):
+            thresholds.insert((kind, np.full(dim, value)))
+        return thresholds
 
     def initialise(self, t_ns, init, status=EstimatorStatus.INITIALISING):
         """Seed the window with priors from an InitialState; returns the first estimate."""

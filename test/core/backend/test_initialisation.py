@@ -85,7 +85,7 @@ def test_a_quiet_imu_with_a_moving_camera_is_a_cruise_not_a_stop():
 def test_a_stereo_start_while_cruising(tmp_path, frontend, bound_m):
     # 6 s into the day drive the car cruises on a smooth road, its IMU as quiet as at rest:
     # taken for standing, the start got zero velocity (+- 5 cm/s) and tracks ended 5.1 m off;
-    # measured since: tracks 0.21 m, geometric 1.03 m
+    # measured since: tracks 0.21 m, geometric 1.03 m (0.23 and 1.03 m with the 1.5 s lag)
     from brightvo_core import runner
     from brightvo_core.config import load_config
 

@@ -26,9 +26,12 @@ from pathlib import Path
 
 from brightvo_core import runner
 from brightvo_core.backend.landmarks import LandmarkWindow
-from brightvo_core.config import load_config
+from brightvo_core.backend.smoother import SlidingWindowSmoother
+from brightvo_core.config import BrightVOConfig, load_config
 from brightvo_core.tracking import TrackedFrame
 from conftest import shared_path
+import gtsam
+from gtsam.symbol_shorthand import L, X
 import numpy as np
 import pytest
 
@@ -217,3 +220,28 @@ def test_keyframes_follow_the_parallax():
     _, n, counters, _ = odometry_ate('sim_day.mcap', 'tracks')
     between = counters['frames between keyframes']
     assert 0.2 * n < between < 0.8 * n, counters
+
+
+@pytest.mark.parametrize('baseline_m, point_relinearised', [(0.5, False), (0.0, True)])
+def test_stereo_points_relinearise_later_than_the_states(baseline_m, point_relinearised):
+    # a point from a stereo depth is metres uncertain along its ray: moved 5 cm, it keeps its
+    # linearisation point (backend.stereo_point_relinearize_m); a pose moved as far does not,
+    # and neither does a single camera's point
+    smoother = SlidingWindowSmoother(BrightVOConfig())
+    smoother.use_landmarks(LandmarkWindow(np.diag([400.0, 400.0, 1.0]), np.eye(4), baseline_m))
+    isam = smoother._new_smoother()
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    unit = gtsam.noiseModel.Isotropic.Sigma
+    graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(), unit(6, 1.0)))
+    graph.add(gtsam.PriorFactorPoint3(L(0), np.zeros(3), unit(3, 1.0)))
+    values.insert(X(0), gtsam.Pose3(gtsam.Rot3(), np.array([0.05, 0.0, 0.0])))
+    values.insert(L(0), np.array([0.05, 0.0, 0.0]))
+    stamps = gtsam.FixedLagSmootherKeyTimestampMap()
+    for key in (X(0), L(0)):
+        stamps.insert((key, 0.0))
+    isam.update(graph, values, stamps)
+    isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(),
+                gtsam.FixedLagSmootherKeyTimestampMap())  # the check comes with an update
+    linearised = isam.getLinearizationPoint()
+    assert np.linalg.norm(linearised.atPose3(X(0)).translation()) < 1e-6
+    assert (np.linalg.norm(linearised.atPoint3(L(0))) < 1e-6) == point_relinearised
