@@ -43,7 +43,7 @@ from nav_msgs.msg import Odometry, Path
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions  # Jazzy: not in rclpy.qos
@@ -56,6 +56,7 @@ IMU_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
 _STEREO_WAIT_NS = 1_000_000_000
 _EARLY_IMU = 4000  # 2 s at 2 kHz: more than the initialisation window looks back
 _EARLY_IMAGES = 64  # the stereo wait (1 s) of both cameras at 30 Hz
+_SPIN_WAIT_S = 0.1  # how long the executor waits for work before it checks for the end
 
 
 class VoNode(Node):
@@ -349,11 +350,14 @@ def _one_line(prefix, err):
     return f'vo_node: {prefix}{text.split(", at /")[0]}'
 
 
-def _spin(node):
+def _spin(executor, stop):
+    """Execute the node's callbacks until ``stop`` is set or rclpy shuts down."""
     from rclpy._rclpy_pybind11 import RCLError
 
     try:
-        rclpy.spin(node)
+        # in short waits, so main() can end this thread before it shuts rclpy down
+        while not stop.is_set() and executor.context.ok():
+            executor.spin_once(timeout_sec=_SPIN_WAIT_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
@@ -372,12 +376,15 @@ def main(args=None):
         print(_one_line('', err), file=sys.stderr)
         return 2
     node = spinner = None
+    stop = threading.Event()
     code = 0
     try:
         node = VoNode(estimator_on_caller=True)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
         # callbacks on a thread, the estimator on the main thread (see OnlineEstimator.run)
-        spinner = threading.Thread(target=_spin, args=(node,), name='brightvo-executor',
-                                   daemon=True)
+        spinner = threading.Thread(target=_spin, args=(executor, stop),
+                                   name='brightvo-executor', daemon=True)
         spinner.start()
         node.run_estimator()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -389,14 +396,16 @@ def main(args=None):
         print(_one_line('invalid parameter: ', err), file=sys.stderr)
         code = 2
     finally:
-        # shut down first: that ends the executor's spin, which must be over before the
-        # node goes (a C++ thread still running at exit aborts the process)
+        # the executor's thread ends first, then rclpy shuts down: shut down under a waiting
+        # executor, rclpy finalised its logging while the wait set was in use, and the
+        # process crashed (SIGSEGV at a SIGINT, caught by faulthandler in CI)
+        stop.set()
+        if spinner is not None:
+            spinner.join(2.0)
         try:
             rclpy.try_shutdown()
         except RCLError:  # a signal shut it down between try_shutdown's check and its call
             pass
-        if spinner is not None:
-            spinner.join(2.0)
         if node is not None and (spinner is None or not spinner.is_alive()):
             node.destroy_node()
     return code

@@ -443,10 +443,12 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'stereo', diagnostics
         assert diagnostics['images missing (stamp gaps)'] == '0', diagnostics
-        # best effort beside two raw image streams, DDS lost 0.5-2 % of the IMU samples here
-        # (reliable, they came 100+ ms late and frames queued behind them)
+        # best effort beside two raw image streams, DDS lost 0.5-2 % of the IMU samples here,
+        # 3.2-3.8 % in 2 of 8 runs on session 13's slower machine, before and after its node
+        # change (reliable, they came 100+ ms late and frames queued behind them); the
+        # odometry below is held to its bound all the same
         imu_sent = len(image_stamps(bag, topic='/imu0'))
-        assert int(diagnostics['imu messages in']) >= 0.97 * imu_sent, diagnostics
+        assert int(diagnostics['imu messages in']) >= 0.95 * imu_sent, diagnostics
         assert 'sync images without IMU (waited too long)' not in diagnostics, str(diagnostics)
         ate = assert_good_odometry(collector.odometry, image_stamps(bag, topic='/cam0/image_raw'),
                                    result.ground_truth, config, reference_ate, 'euroc stereo',
