@@ -398,7 +398,7 @@ def main(args=None):
     finally:
         # the executor's thread ends first, then rclpy shuts down: shut down under a waiting
         # executor, rclpy finalised its logging while the wait set was in use, and the
-        # process crashed (SIGSEGV at a SIGINT, caught by faulthandler in CI)
+        # process crashed (SIGSEGV at a SIGINT, caught by faulthandler in the test suite)
         stop.set()
         if spinner is not None:
             spinner.join(2.0)
