@@ -444,8 +444,8 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
         assert diagnostics.get('camera') == 'stereo', diagnostics
         assert diagnostics['images missing (stamp gaps)'] == '0', diagnostics
         # best effort beside two raw image streams, DDS lost 0.5-2 % of the IMU samples here,
-        # 3.2-3.8 % in 2 of 8 runs on session 13's slower machine, before and after its node
-        # change (reliable, they came 100+ ms late and frames queued behind them); the
+        # 3.2-3.8 % in 3 of 11 runs on session 13's slower machine (and in 1 of 4 before its
+        # node change; reliable, they came 100+ ms late and frames queued behind them); the
         # odometry below is held to its bound all the same
         imu_sent = len(image_stamps(bag, topic='/imu0'))
         assert int(diagnostics['imu messages in']) >= 0.95 * imu_sent, diagnostics
