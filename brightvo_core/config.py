@@ -265,6 +265,14 @@ class BackendConfig:
     keyframe_parallax_rad: float = 0.02
     keyframe_min_tracked: float = 0.6
     keyframe_max_interval_s: float = 0.5
+    # with stereo points and IMU, never two keyframes closer than this: in a turn every frame
+    # passed the parallax test, and a window of 13-16 keyframes (8 at the median) made the
+    # slowest updates. 60 s day drive, stereo: smoother p99 15.3-19.5 -> 9.4-10.0 ms (three
+    # runs each), odometry ATE day / dusk / night / rain 0.253 / 0.434 / 0.709 / 0.750 ->
+    # 0.252 / 0.405 / 0.701 / 0.662 m. Not with one camera: its points are triangulated from
+    # those views (the same drive, mono: 0.51 -> 0.68 m; seed 2: 5.2 -> 15.3 m), and
+    # without IMU nothing else chains the frames (real KITTI 01 head: 2.00 -> 2.23 m)
+    keyframe_min_interval_s: float = 0.15
     # IMU propagation bridges visual gaps this long (a turn the camera cannot follow) before
     # the pipeline gives up and resets
     max_imu_only_s: float = 2.0
@@ -290,6 +298,10 @@ class BackendConfig:
         if self.vi_align_max_wait_s < 0:
             raise ConfigError('backend.vi_align_max_wait_s: must be >= 0 (0: no alignment), '
                               f'got {self.vi_align_max_wait_s}')
+        if self.keyframe_min_interval_s >= self.keyframe_max_interval_s:
+            raise ConfigError('backend.keyframe_min_interval_s: must be below '
+                              f'keyframe_max_interval_s ({self.keyframe_max_interval_s}), got '
+                              f'{self.keyframe_min_interval_s}')
         if self.keyframe_min_tracked > 1:
             raise ConfigError('backend.keyframe_min_tracked: a share of the tracks, must be '
                               f'<= 1, got {self.keyframe_min_tracked}')

@@ -23,11 +23,12 @@ bookkeeping that keeps the window consistent: gating, and what leaves with old k
 import dataclasses
 import functools
 from pathlib import Path
+from unittest import mock
 
 from brightvo_core import runner
 from brightvo_core.backend.landmarks import LandmarkWindow
 from brightvo_core.backend.smoother import SlidingWindowSmoother
-from brightvo_core.config import BrightVOConfig, load_config
+from brightvo_core.config import BackendConfig, BrightVOConfig, load_config
 from brightvo_core.tracking import TrackedFrame
 from conftest import shared_path
 import gtsam
@@ -41,12 +42,21 @@ K = np.array([[400.0, 0.0, 320.0], [0.0, 400.0, 240.0], [0.0, 0.0, 1.0]])
 
 @functools.cache
 def odometry_ate(bag, frontend, mono=False):
+    """Run a sample bag: (odometry ATE, states, counters, front end, keyframe stamps)."""
     path = ROOT / 'bags' / bag
     config = runner.bag_extrinsics(path, load_config(ROOT / 'config' / 'sim.yaml'))
     made = runner.make_frontend(frontend, path, config, mono=mono)
-    result = runner.run_pass(path, config, made)
+    keyframe_ns = []
+    add = SlidingWindowSmoother.add_keyframe
+
+    def recorded(self, t_ns, *args, **kwargs):
+        keyframe_ns.append(t_ns)
+        return add(self, t_ns, *args, **kwargs)
+
+    with mock.patch.object(SlidingWindowSmoother, 'add_keyframe', recorded):
+        result = runner.run_pass(path, config, made)
     metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
-    return metrics['ate_rmse_m'], len(result.states), result.counters, made
+    return metrics['ate_rmse_m'], len(result.states), result.counters, made, keyframe_ns
 
 
 @pytest.mark.parametrize('bag, mono, ratio', [
@@ -55,8 +65,8 @@ def odometry_ate(bag, frontend, mono=False):
     # (night, stereo), 0.223 vs 15.6 m (day, left camera only): with the IMU each time
     ('sim_day.mcap', False, 0.5), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.05)])
 def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
-    tracks, n, counters, frontend = odometry_ate(bag, 'tracks', mono)
-    pairwise, n_pairwise, _, _ = odometry_ate(bag, 'geometric', mono)
+    tracks, n, counters, frontend, _ = odometry_ate(bag, 'tracks', mono)
+    pairwise, n_pairwise, _, _, _ = odometry_ate(bag, 'geometric', mono)
     assert n >= n_pairwise - 1 and counters.get('resets', 0) == 0, counters
     assert tracks < ratio * pairwise, (tracks, pairwise)
     assert frontend.stereo == (not mono)
@@ -64,7 +74,7 @@ def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
 
 def test_the_window_stays_bounded():
     """Points leave with the keyframes that saw them: their count does not grow with time."""
-    _, _, _, frontend = odometry_ate('sim_day.mcap', 'tracks')
+    _, _, _, frontend, _ = odometry_ate('sim_day.mcap', 'tracks')
     # one second of keyframes (10 at most at 10 Hz), up to 60 points seen in each: a few
     # hundred at most
     assert 0 < len(frontend.window) < 1500
@@ -214,12 +224,19 @@ def test_a_hovering_camera_makes_keyframes_only_at_the_longest_interval(euroc_ba
     assert odom['ate_rmse_m'] < 0.005, odom  # measured 1.8 mm with IMU
 
 
-def test_keyframes_follow_the_parallax():
+@pytest.mark.parametrize('mono', [False, True])
+def test_keyframes_follow_the_parallax(mono):
     # the day drive at 10 Hz: frames with little motion (the start, slow stretches) are
-    # between keyframes, but never all of them, and at least one in 5 is a keyframe
-    _, n, counters, _ = odometry_ate('sim_day.mcap', 'tracks')
+    # between keyframes, but never all of them, and at least one in 5 is a keyframe. With
+    # stereo + IMU never two closer than backend.keyframe_min_interval_s; one camera's points
+    # need the views of a turn, where every frame passes the parallax test (measured: 31
+    # keyframes 0.1 s after the last, both ways before the interval)
+    _, n, counters, _, keyframe_ns = odometry_ate('sim_day.mcap', 'tracks', mono)
     between = counters['frames between keyframes']
     assert 0.2 * n < between < 0.8 * n, counters
+    gaps_s = np.diff(keyframe_ns) * 1e-9
+    close = int(np.sum(gaps_s < BackendConfig().keyframe_min_interval_s - 1e-3))
+    assert (close > 10) if mono else (close == 0), gaps_s
 
 
 @pytest.mark.parametrize('baseline_m, point_relinearised', [(0.5, False), (0.0, True)])
