@@ -265,13 +265,14 @@ class BackendConfig:
     keyframe_parallax_rad: float = 0.02
     keyframe_min_tracked: float = 0.6
     keyframe_max_interval_s: float = 0.5
-    # with stereo points and IMU, never two keyframes closer than this: in a turn every frame
-    # passed the parallax test, and a window of 13-16 keyframes (8 at the median) made the
-    # slowest updates. 60 s day drive, stereo: smoother p99 15.3-19.5 -> 9.4-10.0 ms (three
-    # runs each), odometry ATE day / dusk / night / rain 0.253 / 0.434 / 0.709 / 0.750 ->
-    # 0.252 / 0.405 / 0.701 / 0.662 m. Not with one camera: its points are triangulated from
-    # those views (the same drive, mono: 0.51 -> 0.68 m; seed 2: 5.2 -> 15.3 m), and
-    # without IMU nothing else chains the frames (real KITTI 01 head: 2.00 -> 2.23 m)
+    # with IMU, never two keyframes closer than this: in a turn every frame passed the
+    # parallax test, and windows of 13-16 keyframes (8 at the median) made the slowest
+    # updates. 60 s day drive, stereo: ISAM2 update p99 15.3-19.5 -> 9.4-10.0 ms, mono
+    # 23.6-26.2 -> 6.3-7.3 ms. Odometry ATE, stereo day / dusk / night / rain 0.253 / 0.434 /
+    # 0.709 / 0.750 -> 0.252 / 0.405 / 0.701 / 0.662 m; mono day / night, seeds 1-4: 0.51 /
+    # 0.57, 15.3 / 36.6, 1.41 / 7.96, 4.08 / 14.3 -> 0.68 / 0.81, 5.22 / 3.78, 0.66 / 5.26,
+    # 2.51 / 2.79 m. Without IMU nothing else chains the frames: it does not apply (real
+    # KITTI 01 head: 2.00 -> 2.23 m with it)
     keyframe_min_interval_s: float = 0.15
     # IMU propagation bridges visual gaps this long (a turn the camera cannot follow) before
     # the pipeline gives up and resets

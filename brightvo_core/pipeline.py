@@ -105,7 +105,10 @@ class VioPipeline:
         if self._tracks is not None:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam))
-        self._min_keyframe_gap_ns = self._keyframe_gap_ns(config.backend)
+        # keyframes with tracks: in a turn every frame passes the parallax test, and the IMU
+        # bridges the frames between; without IMU the keyframes are all that chains the window
+        self._min_keyframe_gap_ns = (config.backend.keyframe_min_interval_s * 1e9
+                                     if self.uses_imu else 0)
         # one camera + IMU: a moving start is solved from the first tracks (scale, gravity)
         self._aligner = None
         if self._tracks is not None and self.uses_imu and not self._metric_frontend:
@@ -205,20 +208,6 @@ class VioPipeline:
             return False
         parallax_rad, tracked = cue
         return parallax_rad >= b.keyframe_parallax_rad or tracked < b.keyframe_min_tracked
-
-    def _keyframe_gap_ns(self, backend):
-        """
-        Return the least time between keyframes (keyframe_min_interval_s with stereo + IMU).
-
-        A stereo point starts from one frame's depth, so a keyframe a frame (a turn) only adds
-        observations the smoother pays for, and the IMU bridges the frames between. A single
-        camera's points need those views (they are triangulated from the keyframes'
-        parallax), and without IMU the keyframes are all that chains the window (config, for
-        the measurements).
-        """
-        landmarks = self.smoother.landmarks
-        stereo = landmarks is not None and landmarks.stereo
-        return backend.keyframe_min_interval_s * 1e9 if stereo and self.uses_imu else 0
 
     def _between_keyframes(self, anchor, frame, relative):
         """

@@ -227,16 +227,14 @@ def test_a_hovering_camera_makes_keyframes_only_at_the_longest_interval(euroc_ba
 @pytest.mark.parametrize('mono', [False, True])
 def test_keyframes_follow_the_parallax(mono):
     # the day drive at 10 Hz: frames with little motion (the start, slow stretches) are
-    # between keyframes, but never all of them, and at least one in 5 is a keyframe. With
-    # stereo + IMU never two closer than backend.keyframe_min_interval_s; one camera's points
-    # need the views of a turn, where every frame passes the parallax test (measured: 31
-    # keyframes 0.1 s after the last, both ways before the interval)
+    # between keyframes, but never all of them, and at least one in 5 is a keyframe; never
+    # two closer than backend.keyframe_min_interval_s (before it, in the turns, 31 of 100
+    # keyframes came 0.1 s after the last, stereo and mono alike)
     _, n, counters, _, keyframe_ns = odometry_ate('sim_day.mcap', 'tracks', mono)
     between = counters['frames between keyframes']
     assert 0.2 * n < between < 0.8 * n, counters
     gaps_s = np.diff(keyframe_ns) * 1e-9
-    close = int(np.sum(gaps_s < BackendConfig().keyframe_min_interval_s - 1e-3))
-    assert (close > 10) if mono else (close == 0), gaps_s
+    assert gaps_s.min() > BackendConfig().keyframe_min_interval_s - 1e-3, gaps_s
 
 
 @pytest.mark.parametrize('baseline_m, point_relinearised', [(0.5, False), (0.0, True)])
