@@ -342,24 +342,24 @@ class SlidingWindowSmoother:
     def _read(self, index, t_ns):
         sm = self._smoother
         pose = sm.calculateEstimatePose3(X(index))
-        self._advance_odom(index, pose)
+        previous, joint = self._increment(index, self._last)
+        self._advance_odom(previous, pose, joint)
         velocity = sm.calculateEstimateVector(V(index))
         bias = sm.calculateEstimateConstantBias(B(index))
+        # X(k)'s marginal is the joint's lower block: one covariance query less a keyframe
         self._last = Keyframe(index, t_ns, gtsam.NavState(pose, velocity), bias,
-                              sm.marginalCovariance(X(index)))
+                              joint[6:, 6:].copy())
         self._velocity_cov = sm.marginalCovariance(V(index))
 
-    def _advance_odom(self, index, pose):
+    def _advance_odom(self, previous, pose, joint):
         """
         Move the odom pose by the newest motion X(k-1) -> X(k), as the current solution sees it.
 
         Without X(k-1) in the window (first state, re-seed) the previous estimate stands in,
         and after a reset odom holds, then follows from where it stood (backend.odom).
         """
-        last = self._last
-        if last is None and self._odom.T_odom_body is not None:
+        if self._last is None and self._odom.T_odom_body is not None:
             return  # a fresh start: hold the odom pose, then follow from here
-        previous, joint = self._increment(index, last)
         self._odom.advance(previous, pose.matrix(), joint)
 
     def _increment(self, index, last):
