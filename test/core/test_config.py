@@ -50,6 +50,7 @@ def test_flatten_lists_every_leaf_with_dotted_names():
     ({'frames': {'odom_frame': 'a', 'base_frame': 'a'}}, 'must differ'),
     ({'network': {'mode': 'fp8'}}, r"network\.mode: 'fp8' is not one of fp32"),
     ({'network': {'threads': 0}}, r'network\.threads: 0'),
+    ({'backend': {'keyframe_min_interval_s': 0.5}}, r'backend\.keyframe_min_interval_s: must be'),
     ({'topics': 'x'}, 'expected a mapping'),
 ])
 def test_invalid_values_name_the_parameter(values, message):
