@@ -97,8 +97,13 @@ def over_bag(args):
 
     config = runner.bag_extrinsics(args.bag, load_config(args.config))
     frontend = runner.make_frontend(args.frontend, args.bag, config, mono=args.mono)
+    from tqdm import tqdm
+
     start = time.perf_counter()
-    result = runner.run_pass(args.bag, config, frontend)
+    with tqdm(total=runner.message_total(args.bag, config), unit='msg',
+              desc=f'{args.frontend} over {Path(args.bag).name}') as bar:
+        result = runner.run_pass(args.bag, config, frontend,
+                                 progress=lambda n: bar.update(n - bar.n))
     print(f'{args.bag}: {result.counters.get("frames", 0)} frames in '
           f'{time.perf_counter() - start:.0f} s, {args.frontend}'
           f'{" mono" if args.mono else ""}')
