@@ -280,9 +280,12 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     """
     One camera from a moving start: the node aligns first, then goes on.
 
-    At half rate: an alignment try takes the estimator 0.2-0.9 s, and at 1x the node dropped
-    8-22 of the 80 frames of a shorter cut meanwhile (by design: the newest frame wins) and
-    aligned in one run of two. The alignment at 1x is issue 14's to make cheaper.
+    At quarter rate: an alignment try takes the estimator 0.2-0.9 s (0.7-1.2 s on a loaded
+    machine), and at 1x the node dropped 8-22 of the 80 frames of a shorter cut meanwhile (by
+    design: the newest frame wins) and aligned in one run of two. At half rate it passed alone
+    and failed in one full suite here (3.7 m) and 4 of 4 runs beside two busy loops, with and
+    without the keyframe interval; at quarter rate it passed beside them. The alignment at 1x
+    is issue 14's to make cheaper.
     """
     from brightvo_core.datasets.rosbag import write_from
     from brightvo_core.evaluation.report import evaluate
@@ -296,7 +299,7 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     try:
         collector.wait_ready()
         play(domain, bag, '--wait-for', LEFT_IMAGE_TOPICS[0], '/camera/camera_info',
-             '--exclude', RIGHT, '--raw', '--rate', '0.5')
+             '--exclude', RIGHT, '--raw', '--rate', '0.25')
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'monocular', diagnostics
