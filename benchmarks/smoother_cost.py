@@ -94,11 +94,10 @@ def report(what, values):
 def over_bag(args):
     from brightvo_core import runner
     from brightvo_core.config import load_config
+    from tqdm import tqdm
 
     config = runner.bag_extrinsics(args.bag, load_config(args.config))
     frontend = runner.make_frontend(args.frontend, args.bag, config, mono=args.mono)
-    from tqdm import tqdm
-
     start = time.perf_counter()
     with tqdm(total=runner.message_total(args.bag, config), unit='msg',
               desc=f'{args.frontend} over {Path(args.bag).name}') as bar:
