@@ -75,7 +75,7 @@ def main():
         if frames % (len(drive.frame_t_ns) // 4) == 0:
             rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
             print(f'  {frames} frames, {time.perf_counter() - start:.0f} s', flush=True)
-    report('smoother update', list(pipeline.smoother.update_ms)[1:])
+    report('smoother update', pipeline.timings.values('isam2 update')[1:])
     print('peak RSS at 1/4, 1/2, 3/4, 1: ' + ', '.join(f'{r:.0f} MB' for r in rss))
     print(f'resets: {pipeline.counters["resets"]}, recoveries: {pipeline.smoother.recoveries}')
 
@@ -109,6 +109,7 @@ def over_bag(args):
     # StageTimings keeps the last 10,000 of each stage: a longer bag loses its first ones
     report('whole frame', result.stage_ms['frame'][1:])
     report('smoother, per keyframe', result.stage_ms['smoother'])
+    report('ISAM2 update alone, per keyframe', result.stage_ms['isam2 update'])
     odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True) or {}
     print(f'peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB; '
           f'odometry ATE {odom.get("ate_rmse_m", float("nan")):.2f} m over '

@@ -409,7 +409,8 @@ def add_train(sub):
                        description='Train BrightVO on sequences given as ROOT:SEQ (KITTI '
                                    'odometry, KiC4R, simulator output). Validation is by whole '
                                    'sequence. Under torchrun it trains with DDP.')
-    p.add_argument('--train', nargs='+', required=True, metavar='ROOT:SEQ')
+    p.add_argument('--train', nargs='+', required=True, metavar='ROOT:SEQ',
+                   help='training sequences; one given N times is drawn N times as often')
     p.add_argument('--val', nargs='*', metavar='ROOT:SEQ', help='held-out sequences')
     p.add_argument('--out', required=True, help='run folder (last.pt, best.safetensors, '
                                                 'last.safetensors, metrics.csv)')

@@ -25,7 +25,6 @@ are logged with their reason and counted; nothing here raises on bad sensor data
 
 import collections
 import logging
-import threading
 import time
 
 from brightvo_core.backend.gnss import GnssAligner
@@ -34,11 +33,11 @@ from brightvo_core.backend.initialisation import initial_state, InitialState, is
 from brightvo_core.backend.smoother import SlidingWindowSmoother
 from brightvo_core.errors import EstimatorError
 from brightvo_core.imu.buffer import ImuBuffer
+from brightvo_core.timing import StageTimings
 from brightvo_core.types import EstimatorStatus
 import numpy as np
 
 LOG = logging.getLogger(__name__)
-_TIMING_HISTORY = 10_000
 _STILL_CHI2_3DOF = 11.34  # 99 % quantile: a translation this unlikely under zero motion is real
 # tracks that moved this far between two frames (0.3 px at the simulator's 230 px focal
 # length) moved: standing frames move 0.03 px (median) by day and 0.15-0.2 px at night, the
@@ -52,33 +51,6 @@ def _translation_test(relative):
     t = relative.T_cprev_ccur[:3, 3]
     return float(np.linalg.norm(t)), float(t @ np.linalg.solve(
         relative.covariance_rot_trans[3:, 3:], t))
-
-
-class StageTimings:
-    """
-    Recent per-stage durations in ms (bounded, so memory stays flat).
-
-    Thread-safe: the node's diagnostics read them while the estimator records.
-    """
-
-    def __init__(self):
-        self._ms = collections.defaultdict(lambda: collections.deque(maxlen=_TIMING_HISTORY))
-        self._lock = threading.Lock()
-
-    def record(self, stage, start_s):
-        with self._lock:
-            self._ms[stage].append((time.perf_counter() - start_s) * 1e3)
-
-    def summary(self):
-        with self._lock:
-            stages = {stage: list(v) for stage, v in self._ms.items() if v}
-        return {stage: {'median_ms': float(np.median(v)), 'p90_ms': float(np.percentile(v, 90)),
-                        'p99_ms': float(np.percentile(v, 99)), 'n': len(v)}
-                for stage, v in stages.items()}
-
-    def values(self, stage):
-        with self._lock:
-            return list(self._ms[stage])
 
 
 class VioPipeline:
@@ -96,7 +68,8 @@ class VioPipeline:
         self.frontend = frontend if self.mode != 'imu' else None
         self._metric_frontend = getattr(self.frontend, 'metric', True)
         self.imu = ImuBuffer(config.imu)
-        self.smoother = SlidingWindowSmoother(config)
+        self.timings = StageTimings()
+        self.smoother = SlidingWindowSmoother(config, self.timings)
         # a front end that keeps feature tracks: they become landmarks in the window
         self._tracks = getattr(self.frontend, 'tracks', None)
         self._keyframe_cue = getattr(self.frontend, 'keyframe_cue', None)
@@ -115,7 +88,6 @@ class VioPipeline:
             self._aligner = InertialAligner(config.backend, self.smoother.pim_params,
                                             self.smoother.landmarks,
                                             config.extrinsics.T_body_imu)
-        self.timings = StageTimings()
         self.counters = collections.Counter()
         self._previous = None
         self._keyframe = None  # the frame of the newest keyframe

@@ -24,7 +24,6 @@ replace the pairwise relative pose as the visual measurement. States older than 
 marginalised, so cost and memory stay flat in sequence length.
 """
 
-import collections
 from dataclasses import dataclass
 import logging
 import time
@@ -38,6 +37,7 @@ from brightvo_core.geometry import (
     pose_covariance_body_to_world,
 )
 from brightvo_core.imu.preintegration import preintegrate, preintegration_params
+from brightvo_core.timing import StageTimings
 from brightvo_core.types import EstimatorStatus, StateEstimate
 import gtsam
 from gtsam.symbol_shorthand import B, V, X
@@ -48,7 +48,6 @@ _UNKNOWN_VARIANCE = 1e6
 _MIN_DIRECTION_LENGTH_M = 0.5
 _DIRECTION_FLOOR_M = 0.01
 _RECOVERY_INFLATION = 10.0
-_UPDATE_HISTORY = 10_000
 
 
 @dataclass(frozen=True)
@@ -65,7 +64,7 @@ class Keyframe:
 class SlidingWindowSmoother:
     """Fixed-lag smoother; ``initialise`` once, then ``add_keyframe`` per camera frame."""
 
-    def __init__(self, config):
+    def __init__(self, config, timings=None):
         self.backend = config.backend
         self.imu_config = config.imu
         self.T_body_cam = config.extrinsics.T_body_cam
@@ -75,9 +74,9 @@ class SlidingWindowSmoother:
         self._smoother = None
         self._last = None
         self._odom = OdomChain()  # survives resets: odom continues where it was
-        # recent update times (bounded: a list grew by one float a keyframe for as long as
-        # the node ran)
-        self.update_ms = collections.deque(maxlen=_UPDATE_HISTORY)
+        # the ISAM2 update's own time, apart from the Python around it (the caller's
+        # 'smoother' stage): the one figure GTSAM's settings and the window size move
+        self.timings = timings if timings is not None else StageTimings()
         self.recoveries = 0
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
@@ -337,7 +336,7 @@ class SlidingWindowSmoother:
         self._stamps[index] = t_ns
         start = time.perf_counter()
         self._smoother.update(graph, values, stamps, list(remove))
-        self.update_ms.append((time.perf_counter() - start) * 1e3)
+        self.timings.record('isam2 update', start)
 
     def _read(self, index, t_ns):
         sm = self._smoother

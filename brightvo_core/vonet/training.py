@@ -278,9 +278,18 @@ def _initial_model(model_config, train_set, pretrained, init, log):
 
 
 def _load_all(specs, height, width, patch, label, show):
+    """
+    Load each distinct sequence once; a spec given N times appears N times in the list.
+
+    Repeating a sequence is how a run weighs it (the conditions a network is weakest in,
+    say): its pairs are drawn N times as often, without N copies of its frames in memory.
+    """
     from tqdm import tqdm
-    return [SequencePairs.load(spec, height, width, patch=patch)
-            for spec in tqdm(specs, desc=f'load {label}', unit='sequence', disable=not show)]
+    loaded = {}
+    for spec in tqdm(dict.fromkeys(map(str, specs)), desc=f'load {label}', unit='sequence',
+                     disable=not show):
+        loaded[spec] = SequencePairs.load(spec, height, width, patch=patch)
+    return [loaded[str(spec)] for spec in specs]
 
 
 def _loader(dataset, config, ddp):

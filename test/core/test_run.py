@@ -66,6 +66,10 @@ def test_metrics_cover_fused_and_comparison_runs(run_dir):
     assert timing['frames_per_s'] > 0 and timing['peak_rss_mb'] > 0
     assert {'frontend', 'smoother'} <= set(timing['stages'])
     assert timing['stages']['smoother']['p90_ms'] >= timing['stages']['smoother']['median_ms']
+    # GTSAM's update is one part of the smoother stage, timed apart (once per keyframe and at
+    # the start)
+    update, stage = timing['stages']['isam2 update'], timing['stages']['smoother']
+    assert update['n'] >= stage['n'] and update['median_ms'] < stage['median_ms']
 
 
 def test_odometry_bag_has_odometry_path_and_tf_static(run_dir, bag):

@@ -205,3 +205,13 @@ def test_turning_pairs_are_drawn_turn_weight_times_as_often_and_ranks_split_a_dr
     assert 0.07 < np.mean(np.array(uniform) < 100) < 0.13
     ranks[0].set_epoch(4)
     assert list(ranks[0]) != drawn[0]  # a new epoch, a new draw
+
+
+def test_a_sequence_given_twice_is_loaded_once_and_drawn_twice_as_often(sequences):
+    from brightvo_core.vonet.training import _load_all
+    loaded = _load_all([sequences[0], sequences[1], sequences[0]], 32, 96, 16, 'train', False)
+    assert loaded[0] is loaded[2] and loaded[0] is not loaded[1]
+    dataset = PairDataset(loaded)
+    assert len(dataset) == 2 * len(loaded[0]) + len(loaded[1])
+    prev, _, target, *_ = dataset[len(loaded[0]) + len(loaded[1])]  # the repeat's first pair
+    assert torch.equal(prev, loaded[0].pair(0)[0]) and torch.equal(target, loaded[0].pair(0)[2])
