@@ -1,6 +1,7 @@
 # The simulator's five lighting conditions, 60 s each, generated on the fly (same route: seed 1)
 # at half KITTI size, each run with the classical front end and the network, with and without
-# the IMU. Seeds 1 are not among the demo checkpoint's training drives (seeds 101-120).
+# the IMU. Seeds 1 are not among the demo checkpoint's training, validation or calibration drives
+# (seeds 1000-1199, 200-204, 300-304).
 #   brightvo evaluate-suite suites/sim_conditions.yaml --out runs/suite_sim   (~30 min, 2 cores)
 name: sim_conditions
 config: ../config/sim.yaml
