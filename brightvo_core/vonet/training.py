@@ -285,10 +285,9 @@ def _load_all(specs, height, width, patch, label, show):
     say): its pairs are drawn N times as often, without N copies of its frames in memory.
     """
     from tqdm import tqdm
-    loaded = {}
-    for spec in tqdm(dict.fromkeys(map(str, specs)), desc=f'load {label}', unit='sequence',
-                     disable=not show):
-        loaded[spec] = SequencePairs.load(spec, height, width, patch=patch)
+    loaded = {spec: SequencePairs.load(spec, height, width, patch=patch)
+              for spec in tqdm(dict.fromkeys(map(str, specs)), desc=f'load {label}',
+                               unit='sequence', disable=not show)}
     return [loaded[str(spec)] for spec in specs]
 
 
