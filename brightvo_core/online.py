@@ -39,6 +39,10 @@ _IMU_QUEUE = 20_000  # 50 s at 400 Hz: far more than one forward pass ever needs
 # average still drops, so latency stays bounded
 PENDING_FRAMES = 4
 _IDLE_WAIT_S = 0.1
+# how an image ended (OnlineEstimator's on_frame); a frame the pipeline holds back to estimate
+# later (none do today) would say no estimate
+ESTIMATED, NO_ESTIMATE, FAILED, DROPPED = 'estimated', 'no estimate', 'failed', 'dropped (busy)'
+FRAME_OUTCOMES = (ESTIMATED, NO_ESTIMATE, FAILED, DROPPED)
 _SYNC_WAIT_S = 0.005  # while an image waits for its IMU: how often its wait is checked
 
 
@@ -48,12 +52,15 @@ class OnlineEstimator:
 
     ``now_ns``: the arrival clock that bounds how long an image waits for its IMU
     (monotonic time by default; a replay in tests passes the bag's log time).
+    ``on_frame(t_ns, outcome)``: each image's end, estimated or not (FRAME_OUTCOMES), so a
+    caller can tell a frame the estimator is still on from one it is done with.
     """
 
-    def __init__(self, config, frontend, on_state, now_ns=time.monotonic_ns):
+    def __init__(self, config, frontend, on_state, now_ns=time.monotonic_ns, on_frame=None):
         self.pipeline = VioPipeline(config, frontend)
         self.sync = SensorSync(config.imu)
         self.on_state = on_state
+        self.on_frame = on_frame or (lambda t_ns, outcome: None)
         self.now_ns = now_ns
         self.propagator = ImuPropagator(self.pipeline.smoother.pim_params)
         self.counters = collections.Counter()
@@ -97,13 +104,16 @@ class OnlineEstimator:
 
     def add_image(self, frame):
         """Offer a frame; with the queue full the oldest waiting one is dropped (counted)."""
+        dropped = None
         with self._lock:
             if self._queued[IMAGE] >= PENDING_FRAMES:
-                self._drop_oldest_image()
+                dropped = self._drop_oldest_image()
             self._put(IMAGE, frame)
             self._received_s[frame.t_ns] = time.perf_counter()
             self.counters['frames in'] += 1
             self._lock.notify()
+        if dropped is not None:
+            self.on_frame(dropped.t_ns, DROPPED)
 
     def _put(self, kind, value):
         self._queue.append((kind, value, self.now_ns()))
@@ -116,6 +126,7 @@ class OnlineEstimator:
         self._queued[IMAGE] -= 1
         self._received_s.pop(frame.t_ns, None)
         self.counters['frames dropped (busy)'] += 1
+        return frame
 
     def count(self, reason):
         """Count a message the caller rejected (bad encoding, NaN, ...)."""
@@ -224,6 +235,7 @@ class OnlineEstimator:
             self.pipeline.reset('unexpected error')
             with self._lock:
                 self.counters['frames failed'] += 1
+            self.on_frame(frame.t_ns, FAILED)
             return
         with self._lock:
             self.latency_ms.append((time.perf_counter() - received_s) * 1e3)
@@ -235,6 +247,7 @@ class OnlineEstimator:
             self.propagator.restart(smoother.last, smoother.T_odom_body)
         for state in states:
             self.on_state(state)
+        self.on_frame(frame.t_ns, ESTIMATED if states else NO_ESTIMATE)
 
     def wait_idle(self, timeout_s=10.0):
         """Block until the worker has taken everything queued (tests, orderly shutdown)."""

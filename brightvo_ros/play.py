@@ -21,9 +21,16 @@ drive the node with. Each message goes out as recorded (its CDR bytes), at its r
 divided by ``--rate``; ``--clock`` publishes /clock (for ``use_sim_time``), ``--raw`` turns
 CompressedImage topics into sensor_msgs/Image on the topic without ``/compressed``. Topics of a
 type this Python cannot import (tf2_msgs without a ROS install) are left out, with a warning.
+
+``--pace TOPIC`` closes the loop on the node: each image with a new stamp is held until a
+message on TOPIC with the stamp of the image before it has come (vo_node's ``~/frames``), or a
+timeout passed, so a machine slower than the camera replays every frame through the node
+instead of the node dropping them. Everything between two images (IMU, camera_info) still goes
+out at its recorded time.
 """
 
 import argparse
+import collections
 import dataclasses
 import sys
 import time
@@ -32,8 +39,13 @@ from brightvo_core.datasets.messages import compressed_image_from_msg
 from brightvo_core.datasets.rosbag import BagReader
 from brightvo_core.errors import BrightVOError
 from brightvo_ros.conversions import message_class, rclpy_encoder
+import numpy as np
 
 _COMPRESSED = 'sensor_msgs/msg/CompressedImage'
+_IMAGE_TYPES = (_COMPRESSED, 'sensor_msgs/msg/Image')
+# a paced image waits for its predecessor's answer at most this many times the node's median
+# answer time (a keyframe's smoother or an alignment try is several frames' work)
+_PACE_TIMEOUT_MEDIANS = 4.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +61,8 @@ class PlayOptions:
     duration_s: float = 0.0   # > 0: only this much of the bag (from its start)
     wait_for: tuple = ()      # topics that must have a subscriber before playing
     wait_timeout_s: float = 30.0
+    pace: str = ''            # nav_msgs/Odometry topic whose answers pace the images
+    pace_timeout_s: float = 0.5  # least wait for an answer (frames the node answers not)
 
 
 class Player:
@@ -66,6 +80,7 @@ class Player:
         if options.clock:
             self._clock = node.create_publisher(message_class('rosgraph_msgs/msg/Clock'),
                                                 '/clock', 10)
+        self.pacer = None  # made by play(), once the answers' topic has a publisher
 
     def _qos(self):
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -119,11 +134,18 @@ class Player:
     def play(self, bag):
         """Publish every message of an open BagReader, paced; returns the count."""
         topics = list(self._publishers)
+        if self.options.pace and self.pacer is None:
+            self.pacer = Pacer(self.node, self.options.pace, self.options.pace_timeout_s,
+                               self.options.wait_timeout_s)
         for loop in range(self.options.loops):
             self._play_once(bag, topics, loop)
+        if self.pacer is not None:
+            self.pacer.wait_for_answer()  # the last image's: the node is done on return
         return self.published
 
     def _play_once(self, bag, topics, loop):
+        if self.pacer is not None:
+            self.pacer.new_loop()
         start_wall = time.monotonic()
         start_bag = bag.start_time_ns
         end_ns = (start_bag + int(self.options.duration_s * 1e9) if self.options.duration_s > 0
@@ -136,6 +158,9 @@ class Player:
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            if self.pacer is not None and msgtype in _IMAGE_TYPES:
+                # held past its time: what follows is late by as much
+                start_wall += self.pacer.hold(_header_stamp_ns(bag.deserialize(raw, msgtype)))
             self._publish(bag, topic, msgtype, log_t_ns, raw)
             if time.monotonic() - last_report > 5.0:
                 last_report = time.monotonic()
@@ -163,6 +188,95 @@ class Player:
         self._clock.publish(clock)
 
 
+def _header_stamp_ns(msg):
+    stamp = getattr(msg, 'header', msg).stamp  # a message with a header, or a Header
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class Pacer:
+    """
+    Holds each image with a new stamp until the node answered the image before it.
+
+    An answer is a message on ``topic`` with the image's stamp: any stamped type (or a
+    std_msgs/Header: vo_node's ``~/frames`` answers every image, estimated or not; its
+    ``odom`` only those with an estimate). It spins ``node`` itself (a node no executor
+    spins yet). An image left unanswered costs a timeout: ``timeout_s``, or more once the
+    answers take long (any answer's delay counts: a node working through a backlog answers
+    late, and the timeout grows to fit).
+    """
+
+    def __init__(self, node, topic, timeout_s, wait_s=30.0):
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        self.timeout_s = timeout_s
+        self.timeouts = 0
+        self._sent = collections.OrderedDict()  # stamp -> monotonic time it went out
+        self._answered_ns = None  # the newest stamp answered since the loop began
+        self._delays_s = collections.deque(maxlen=50)  # image out -> its answer
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(self._answer_type(node, topic, wait_s), topic,
+                                 self._on_answer, qos)
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+
+    @staticmethod
+    def _answer_type(node, topic, wait_s):
+        """Wait for a publisher on ``topic``; returns its message class."""
+        deadline = time.monotonic() + wait_s
+        while time.monotonic() < deadline:
+            types = dict(node.get_topic_names_and_types()).get(topic)
+            if types and node.count_publishers(topic):
+                return message_class(types[0])
+            time.sleep(0.05)
+        raise BrightVOError(f'--pace: no publisher on {topic} after {wait_s:.0f} s')
+
+    def _on_answer(self, msg):
+        stamp = _header_stamp_ns(msg)
+        sent = self._sent.pop(stamp, None)
+        if sent is None:
+            return  # an answer from before a loop's start, or one we did not send
+        self._delays_s.append(time.monotonic() - sent)
+        self._answered_ns = max(stamp, self._answered_ns or stamp)
+
+    def new_loop(self):
+        """Start the bag again: the last image is answered, the first waits for nothing."""
+        self.wait_for_answer()
+        self._sent.clear()
+        self._answered_ns = None
+
+    def hold(self, stamp_ns):
+        """Wait until the previous image is answered (or timed out); returns the seconds held."""
+        if stamp_ns in self._sent:  # stereo: the pair's other image
+            return 0.0
+        waited = self.wait_for_answer()
+        self._sent[stamp_ns] = time.monotonic()
+        while len(self._sent) > 1000:  # never answered: forgotten
+            self._sent.popitem(last=False)
+        return waited
+
+    def wait_for_answer(self):
+        """Spin until the last image out is answered or the timeout passes; returns seconds."""
+        started = time.monotonic()
+        if not self._sent:
+            return 0.0
+        last = next(reversed(self._sent))
+        deadline = started + self._timeout()
+        self._executor.spin_once(timeout_sec=0.0)
+        while self._answered_ns is None or self._answered_ns < last:
+            if time.monotonic() >= deadline:
+                self.timeouts += 1
+                break
+            self._executor.spin_once(timeout_sec=0.005)
+        return time.monotonic() - started
+
+    def _timeout(self):
+        if not self._delays_s:
+            return self.timeout_s
+        return max(self.timeout_s, _PACE_TIMEOUT_MEDIANS * float(np.median(self._delays_s)))
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(
         prog='brightvo_play', description='Replay a ROS 2 bag (.mcap, .db3 or folder) in real '
@@ -181,11 +295,20 @@ def parse_args(argv):
                         help='play only the first DURATION s of the bag')
     parser.add_argument('--wait-for', nargs='*', default=[], metavar='TOPIC',
                         help='wait until these topics have a subscriber before playing')
+    parser.add_argument('--pace', default='', metavar='TOPIC',
+                        help='hold each image until the node answered the one before it on '
+                             'this topic (a message with its stamp: /vo_node/frames of '
+                             'vo_node answers every image; no frame dropped on a slow machine)')
+    parser.add_argument('--pace-timeout', type=float, default=0.5, metavar='S',
+                        help=f'least wait for an answer (default 0.5 s; '
+                             f'{_PACE_TIMEOUT_MEDIANS:g} times the median answer time once '
+                             f'that is longer)')
     args = parser.parse_args(argv)
-    if args.rate <= 0 or args.loop < 1:
-        parser.error('--rate must be > 0 and --loop >= 1')
+    if args.rate <= 0 or args.loop < 1 or args.pace_timeout <= 0:
+        parser.error('--rate and --pace-timeout must be > 0 and --loop >= 1')
     return args, PlayOptions(args.rate, args.clock, args.qos, args.raw, tuple(args.exclude),
-                             args.loop, args.duration, tuple(args.wait_for))
+                             args.loop, args.duration, tuple(args.wait_for), pace=args.pace,
+                             pace_timeout_s=args.pace_timeout)
 
 
 def main(argv=None):
@@ -205,6 +328,9 @@ def main(argv=None):
             player.wait_for_subscribers()
             count = player.play(bag)
         print(f'brightvo_play: {count} messages published', flush=True)
+        if player.pacer is not None:
+            print(f'brightvo_play: {player.pacer.timeouts} images went on without an answer '
+                  f'on {options.pace}', flush=True)
     except BrightVOError as err:
         print(f'brightvo_play: {err}', file=sys.stderr)
         code = 1

@@ -19,10 +19,12 @@ Subscribes to ``image`` (or ``image/compressed``), ``camera_info``, ``imu``, the
 partner ``right/image`` + ``right/camera_info`` and optionally ``gnss`` (sensor_msgs/NavSatFix);
 relative names, remapped in launch. Publishes ``odom`` (nav_msgs/Odometry per frame),
 ``odom/imu_rate`` (propagated at the IMU rate), ``path`` (nav_msgs/Path), TF
-``odom -> base_link`` (where tf2_ros exists) and /diagnostics; serves ``~/reset``
-(std_srvs/Trigger). Callbacks only vet and hand over; the estimator runs on its own thread
-(brightvo_core.online), so IMU callbacks never wait for a forward pass; frames arriving faster
-than it is fast drop the oldest waiting one (counted in diagnostics).
+``odom -> base_link`` (where tf2_ros exists), /diagnostics and ``~/frames`` (a std_msgs/Header
+per image once the estimator is done with it: its stamp, and frame_id the outcome: estimated,
+no estimate, failed, dropped (busy); what ``brightvo_play --pace`` waits for); serves
+``~/reset`` (std_srvs/Trigger). Callbacks only vet and hand over; the estimator runs on its
+own thread (brightvo_core.online), so IMU callbacks never wait for a forward pass; frames
+arriving faster than it is fast drop the oldest waiting one (counted in diagnostics).
 """
 
 import collections
@@ -48,6 +50,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions  # Jazzy: not in rclpy.qos
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, NavSatFix
+from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
 # 400 Hz for 5 s: deep enough that no IMU sample is lost while the executor is busy
@@ -123,6 +126,7 @@ class VoNode(Node):
         self.imu_rate_pub = self.create_publisher(Odometry, 'odom/imu_rate', 50)
         self.path_pub = self.create_publisher(Path, 'path', 1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.frames_pub = self.create_publisher(Header, '~/frames', 50)
         self.create_service(Trigger, '~/reset', self._on_reset)
         # on the steady clock: diagnostics go on while a simulated clock stands still
         self.create_timer(self.options.diagnostics_period_s, self._publish_diagnostics,
@@ -167,7 +171,8 @@ class VoNode(Node):
                                   network=self.network)
         stereo = getattr(frontend, 'stereo', False)
         self.pairing = StereoPairing(stereo)
-        self.estimator = OnlineEstimator(config, frontend, self._on_state)
+        self.estimator = OnlineEstimator(config, frontend, self._on_state,
+                                         on_frame=self._on_frame, **self._arrival_clock())
         while self._early_imu:
             self.estimator.add_imu(self._early_imu.popleft(), propagate=False)
         if not self._estimator_on_caller:
@@ -175,6 +180,18 @@ class VoNode(Node):
         self._estimator_ready.set()
         self.get_logger().info(f'estimator started ({frontend.name} front end + IMU'
                                f'{f", baseline {frontend.baseline_m:.3f} m" if stereo else ""})')
+
+    def _arrival_clock(self):
+        """
+        Return the clock that bounds an image's wait for its IMU (OnlineEstimator's now_ns).
+
+        With use_sim_time, the replay's /clock: the wait counts in bag time, so a player held
+        back (``brightvo_play --pace``) or starved of CPU makes no image go on without IMU.
+        Otherwise the estimator's monotonic default (the system clock can jump).
+        """
+        if not self.get_parameter('use_sim_time').value:
+            return {}
+        return {'now_ns': lambda: self.get_clock().now().nanoseconds}
 
     def _load_network(self):
         from brightvo_core.frontends.network import load_network_frontend
@@ -298,6 +315,11 @@ class VoNode(Node):
             self._path.append(pose)  # built once: see MessageEncoder.path_of
             poses = list(self._path)
         self._publish(self.path_pub, self.encoder.path_of(state.t_ns, poses, frames.odom_frame))
+
+    def _on_frame(self, t_ns, outcome):
+        header = Header(frame_id=outcome)
+        header.stamp.sec, header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        self._publish(self.frames_pub, header)
 
     def diagnostics(self):
         """Return every counter of the node, its intakes and the estimator, by name."""

@@ -14,11 +14,12 @@
 
 """OnlineEstimator: threads, dropping, bounded latency, counting, resets."""
 
+import collections
 import threading
 import time
 
 from brightvo_core.config import BrightVOConfig
-from brightvo_core.online import OnlineEstimator
+from brightvo_core.online import DROPPED, ESTIMATED, FRAME_OUTCOMES, NO_ESTIMATE, OnlineEstimator
 from brightvo_core.types import ImuSample
 import numpy as np
 import pytest
@@ -81,7 +82,9 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
     drive = make_drive(config, 6.0, seed=3)
     states, on_state = collect()
     frontend = SlowFrontend(drive.truth, config.extrinsics.T_body_cam, delay_s=0.15)
-    online = OnlineEstimator(config, frontend, on_state)
+    ends = []  # every image's end, as the node announces it on ~/frames
+    online = OnlineEstimator(config, frontend, on_state,
+                             on_frame=lambda t_ns, outcome: ends.append((t_ns, outcome)))
     online.start()
     imu_call_ms = []
     for item in drive.events():  # images every 25 ms while the front end takes 150 ms
@@ -99,6 +102,12 @@ def test_a_slow_front_end_drops_frames_instead_of_queueing_and_imu_never_waits()
     assert counters['frames dropped (busy)'] > 10
     handled = counters['frames processed'] + counters['frames dropped (busy)']
     assert handled == counters['frames in']
+    assert sorted(t for t, _ in ends) == list(drive.frame_t_ns)  # each image ends once
+    outcomes = collections.Counter(outcome for _, outcome in ends)
+    assert outcomes[DROPPED] == counters['frames dropped (busy)']
+    assert outcomes[ESTIMATED] + outcomes[NO_ESTIMATE] == counters['frames processed']
+    assert outcomes[ESTIMATED] > 5, outcomes
+    assert set(outcomes) <= set(FRAME_OUTCOMES)
     # IMU callbacks never wait for the 150 ms front end (they integrate one sample: ~0.1 ms,
     # more on a loaded machine)
     assert np.percentile(imu_call_ms, 99) < 50.0

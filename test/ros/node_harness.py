@@ -108,8 +108,12 @@ class NodeProcess:
         return code, time.monotonic() - sent
 
 
-def play(domain, bag, *options, timeout_s=120.0):
-    """Replay a bag by the brightvo_play script (its own process); returns its output."""
+def play(domain, bag, *options, timeout_s=600.0):
+    """
+    Replay a bag by the brightvo_play script (its own process); returns its output.
+
+    The timeout is generous: a paced replay lasts as long as the node takes (a slow machine).
+    """
     args = [str(BIN / 'brightvo_play'), str(bag), *options]
     done = subprocess.run(args, env=ros_env(domain), capture_output=True, text=True,
                           timeout=timeout_s)
@@ -193,6 +197,17 @@ class Collector:
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
         self._thread.join(2.0)
+
+
+def image_stamps(bag, duration_s=0.0, topic=None):
+    """Log times of a bag's left images (the first ``duration_s`` seconds, 0: all)."""
+    from brightvo_core.datasets.rosbag import BagReader
+
+    with BagReader(bag) as reader:
+        end = reader.start_time_ns + duration_s * 1e9 if duration_s else None
+        topic = topic or next(t for t in LEFT_IMAGE_TOPICS if t in reader.topics)
+        return [log_t for _, _, log_t, _ in reader.raw_messages([topic])
+                if end is None or log_t <= end]
 
 
 def stamp_ns(stamp):

@@ -15,8 +15,11 @@
 """
 vo_node under real ROS 2 (Jazzy rclpy), as users start it.
 
-Its console script runs in a process of its own, the sample bags are replayed in real time by
-``brightvo_play`` from another.
+Its console script runs in a process of its own, the sample bags are replayed by
+``brightvo_play`` from another, paced by the node (``--pace /vo_node/frames``: each image waits
+until the node is done with the one before), so that on a machine slower than the camera (CI's,
+a loaded one) the node sees the frames `brightvo run` reads; one replay runs in real time,
+where frames the node cannot keep up with are dropped and counted.
 
 Every replay checks what a navigation stack relies on: odometry for >= 95 % of the frames,
 stamps equal to image stamps and increasing, ``odom`` / ``base_link``, a positive-definite
@@ -39,6 +42,7 @@ from brightvo_ros.topics import remappings
 from node_harness import (
     BIN,
     Collector,
+    image_stamps,
     LEFT_IMAGE_TOPICS,
     new_domain,
     NodeProcess,
@@ -59,6 +63,7 @@ DAY = ROOT / 'bags' / 'sim_day.mcap'
 SIM_PARAMS = ROOT / 'config' / 'sim.yaml'
 RIGHT = '/camera/right'
 ATE_TOLERANCE = 0.05
+PACED = ('--pace', '/vo_node/frames')  # an answer for every image, estimated or not
 
 
 @functools.cache
@@ -95,16 +100,6 @@ def reference_without(bag, frontend, mono, imu, dropped, tmp_dir):
     return reference.__wrapped__(thinned, frontend, mono, imu)[0]
 
 
-def image_stamps(bag, duration_s=0.0, topic=None):
-    from brightvo_core.datasets.rosbag import BagReader
-
-    with BagReader(bag) as reader:
-        end = reader.start_time_ns + duration_s * 1e9 if duration_s else None
-        topic = topic or next(t for t in LEFT_IMAGE_TOPICS if t in reader.topics)
-        return [log_t for _, _, log_t, _ in reader.raw_messages([topic])
-                if end is None or log_t <= end]
-
-
 def settle(collector, timeout_s=10.0):
     """Wait until no odometry came for 1 s (the node has caught up)."""
     deadline = time.monotonic() + timeout_s
@@ -137,11 +132,13 @@ def assert_clean_stop(node, sig):
 
 
 def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
-                         diagnostics=None, abs_tolerance_m=0.0, rel_tolerance=ATE_TOLERANCE):
+                         diagnostics=None, abs_tolerance_m=0.0, rel_tolerance=ATE_TOLERANCE,
+                         min_share=0.95):
     from brightvo_core.evaluation.report import evaluate
     from brightvo_core.runner import ground_truth_trajectory
 
-    assert len(odometry) >= 0.95 * len(stamps), f'{label}: {len(odometry)} of {len(stamps)}'
+    assert len(odometry) >= min_share * len(stamps), (
+        f'{label}: {len(odometry)} of {len(stamps)}; {diagnostics}')
     out = [stamp_ns(m.header.stamp) for m in odometry]
     assert out == sorted(set(out)) and set(out) <= set(stamps), label
     assert {(m.header.frame_id, m.child_frame_id) for m in odometry} == {('odom', 'base_link')}
@@ -157,7 +154,7 @@ def assert_good_odometry(odometry, stamps, truth, config, reference_ate, label,
 
 def replay_and_check(domain, collector, label, frontend='geometric', mono=False, imu=True,
                      play_options=(), params=None, stop=signal.SIGINT,
-                     rel_tolerance=ATE_TOLERANCE):
+                     rel_tolerance=ATE_TOLERANCE, paced=True):
     exclude = ([RIGHT] if mono else []) + ([] if imu else ['/imu'])
     reference_ate, truth, config, estimated = reference(DAY, frontend, mono, imu)
     collector.clear()
@@ -168,9 +165,14 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
         collector.wait_ready()
         wait_topic = LEFT_IMAGE_TOPICS[0 if raw else 1]
         play(domain, DAY, '--wait-for', wait_topic, '/camera/camera_info',
-             *(['--exclude', *exclude] if exclude else []), *play_options)
+             *(['--exclude', *exclude] if exclude else []), *play_options,
+             *(PACED if paced else ()))
         settle(collector)
         stamps = image_stamps(DAY)
+        diagnostics = collector.diagnostics
+        if not paced:  # real time: every frame gave odometry or was counted as dropped
+            dropped_busy = int(diagnostics.get('frames dropped (busy)', 0))
+            assert len(collector.odometry) + dropped_busy >= 0.95 * len(stamps), diagnostics
         # compare on the same frames: busy drops, and a first stereo frame the node starts
         # without (its right camera_info not yet there), move the result by several percent
         dropped = estimated - {stamp_ns(m.header.stamp) for m in collector.odometry}
@@ -178,7 +180,8 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
             with tempfile.TemporaryDirectory() as tmp:
                 reference_ate = reference_without(DAY, frontend, mono, imu, dropped, tmp)
         assert_good_odometry(collector.odometry, stamps, truth, config, reference_ate, label,
-                             collector.diagnostics, rel_tolerance=rel_tolerance)
+                             diagnostics, rel_tolerance=rel_tolerance,
+                             min_share=0.95 if paced else 0.5)
         assert_path_follows_odometry(collector, label)
     finally:
         assert_clean_stop(node, stop)
@@ -221,12 +224,17 @@ def test_geometric_stereo_reliable_wall_clock_compressed(domain, collector):
         graph = collector.node
         topics = {name for name, _ in graph.get_publisher_names_and_types_by_node('vo_node', '/')
                   + graph.get_subscriber_names_and_types_by_node('vo_node', '/')}
-        own = topics - {'/diagnostics', '/rosout', '/parameter_events', '/clock'}
+        own = topics - {'/diagnostics', '/rosout', '/parameter_events', '/clock',
+                        '/vo_node/frames'}
         assert '/brightvo/odom/imu_rate' in own and own <= set(moved.values()) | set(
             SIM_REMAPS.values()), own
+        assert '/vo_node/frames' in topics, topics
     finally:
         assert_clean_stop(node, signal.SIGINT)
-    replay_and_check(domain, collector, 'geometric stereo', play_options=('--qos', 'reliable'))
+    # the one replay in real time (the lightest front end): what the node cannot keep up with
+    # it drops and counts, and the odometry of the frames it kept is that of `brightvo run`
+    replay_and_check(domain, collector, 'geometric stereo', play_options=('--qos', 'reliable'),
+                     paced=False)
 
 
 def test_geometric_mono_best_effort_sim_time_raw(domain, collector):
@@ -280,34 +288,36 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     """
     One camera from a moving start: the node aligns first, then goes on.
 
-    At quarter rate: an alignment try takes the estimator 0.2-0.9 s (0.7-1.2 s on a loaded
-    machine), and at 1x the node dropped 8-22 of the 80 frames of a shorter cut meanwhile (by
-    design: the newest frame wins) and aligned in one run of two. At half rate it passed alone
-    and failed in one full suite here (3.7 m) and 4 of 4 runs beside two busy loops, with and
-    without the keyframe interval; at quarter rate it passed beside them. The alignment at 1x
-    is issue 14's to make cheaper.
+    An alignment try takes the estimator 0.2-0.9 s (0.7-1.2 s on a loaded machine, 2.6 s on a
+    slow day); in real time, frames arriving meanwhile queued, past four the oldest was
+    dropped (by design: the newest wins), and which frames went changed where one camera
+    aligned (at quarter rate it passed on good days only). Paced by ~/frames, which answers
+    every frame, the node processes all 110 frames on any machine. It still does not always
+    align where `brightvo run` does (3.9 s in, 69 poses, 0.33 m): 79 poses and 0.76 m in one
+    of three paced runs here, every frame and IMU sample in; not understood yet (issue 14),
+    so this holds the node to the bar of a moving start, not to the run.
     """
     from brightvo_core.datasets.rosbag import write_from
     from brightvo_core.evaluation.report import evaluate
     from brightvo_core.runner import ground_truth_trajectory
 
-    night = ROOT / 'bags' / 'sim_night.mcap'
-    bag = write_from(night, tmp_path / 'cruise.mcap', 9.0)
-    _, truth, config, _ = reference(night, 'tracks', True)
-    node = NodeProcess(domain, {'frontend': 'tracks', 'image_transport': 'raw'},
-                       params_file=SIM_PARAMS)
+    bag = write_from(ROOT / 'bags' / 'sim_night.mcap', tmp_path / 'cruise.mcap', 9.0)
+    _, truth, config, _ = reference(bag, 'tracks', True)
+    # on /clock: one camera's alignment is the most sensitive to a keyframe without IMU, and
+    # on the wall clock a starved machine let 2 images of 110 wait past imu.max_wait_s (0.1 s)
+    # for theirs (1.24 m)
+    node = NodeProcess(domain, {'frontend': 'tracks', 'image_transport': 'raw',
+                                'use_sim_time': True}, params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
         play(domain, bag, '--wait-for', LEFT_IMAGE_TOPICS[0], '/camera/camera_info',
-             '--exclude', RIGHT, '--raw', '--rate', '0.25')
+             '--exclude', RIGHT, '--raw', '--clock', *PACED)
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'monocular', diagnostics
         assert diagnostics.get('pipeline alignments') == '1', sorted(diagnostics.items())
-        stamps = image_stamps(bag)
-        # like `brightvo run` on this cut: aligned 3.9 s in, 69 of 110 frames with a pose,
-        # 0.33 m
-        assert len(collector.odometry) >= 0.5 * len(stamps), diagnostics
+        assert diagnostics.get('frames processed') == diagnostics.get('frames in'), diagnostics
+        assert len(collector.odometry) >= 0.5 * len(image_stamps(bag)), diagnostics
         ate = evaluate(odometry_trajectory(collector.odometry), ground_truth_trajectory(truth),
                        config.evaluation)['ate_rmse_m']
         assert ate < 1.0, (ate, diagnostics)
@@ -322,13 +332,13 @@ def test_bag_replayed_twice_resets_and_goes_on_and_reset_service_restarts(domain
         collector.wait_ready()
         player = subprocess.Popen(
             [str(BIN / 'brightvo_play'), str(DAY), '--clock', '--loop', '2', '--duration', '8',
-             '--wait-for', LEFT_IMAGE_TOPICS[1], '/camera/camera_info'],
+             '--wait-for', LEFT_IMAGE_TOPICS[1], '/camera/camera_info', *PACED],
             env=ros_env(domain), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        assert collector.wait_for(lambda: len(collector.odometry) >= 30, 20.0)
+        assert collector.wait_for(lambda: len(collector.odometry) >= 30, 120.0)
         answer = collector.call_reset()
         assert answer.success and answer.message == 'estimator reset'
         at_reset = len(collector.odometry)
-        assert player.wait(60) == 0
+        assert player.wait(600) == 0
         settle(collector)
     finally:
         assert_clean_stop(node, signal.SIGINT)
@@ -365,7 +375,8 @@ def test_400hz_imu_loses_no_message_while_the_network_runs(domain, collector, im
                        params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
-        play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1], '/imu/data')
+        # paced: the IMU between two frames still goes out at 400 Hz while the network runs
+        play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1], '/imu/data', *PACED)
         settle(collector)
         assert collector.wait_for(lambda: collector.diagnostics.get('imu messages in') ==
                                   str(imu_messages), 3.0), collector.diagnostics
@@ -437,11 +448,12 @@ def test_real_euroc_stereo_with_distortion_through_the_node(domain, collector, t
     node = NodeProcess(domain, params, params_file=params_file, remaps=remaps)
     try:
         collector.wait_ready()
-        # half speed: at 1x, on 2 cores under the whole suite, the stereo front end (40 ms a
-        # frame at 20 Hz) had the node drop 3 frames as busy, by design (the newest wins)
+        # half speed and paced: at 1x, on 2 cores under the whole suite, the stereo front end
+        # (40 ms a frame at 20 Hz) had the node drop 3 frames as busy, by design (the newest
+        # wins); a slower machine dropped 37 of 95 at half speed
         play(domain, bag, '--wait-for', '/cam0/image_raw', '/cam0/camera_info', '/cam1/image_raw',
              '/cam1/camera_info', '/imu0', '--raw',
-             '--qos', 'reliable', '--rate', '0.5')
+             '--qos', 'reliable', '--rate', '0.5', *PACED)
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'stereo', diagnostics
