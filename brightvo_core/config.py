@@ -272,7 +272,10 @@ class BackendConfig:
     # 0.709 / 0.750 -> 0.252 / 0.405 / 0.701 / 0.662 m; mono day / night, seeds 1-4: 0.51 /
     # 0.57, 15.3 / 36.6, 1.41 / 7.96, 4.08 / 14.3 -> 0.68 / 0.81, 5.22 / 3.78, 0.66 / 5.26,
     # 2.51 / 2.79 m. Without IMU nothing else chains the frames: it does not apply (real
-    # KITTI 01 head: 2.00 -> 2.23 m with it)
+    # KITTI 01 head: 2.00 -> 2.23 m with it). Nor where the newest keyframe had too few
+    # landmark observations to leave its pairwise pose out (midnight: the network's pose
+    # is the measurement, and fewer keyframes lost it): hybrid midnight 5.03 -> 3.76 m, the
+    # other four conditions and tracks to the last digit (the landmarks always carried)
     keyframe_min_interval_s: float = 0.15
     # IMU propagation bridges visual gaps this long (a turn the camera cannot follow) before
     # the pipeline gives up and resets

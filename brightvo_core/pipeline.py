@@ -79,7 +79,9 @@ class VioPipeline:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam))
         # keyframes with tracks: in a turn every frame passes the parallax test, and the IMU
-        # bridges the frames between; without IMU the keyframes are all that chains the window
+        # bridges the frames between; without IMU the keyframes are all that chains the window.
+        # Only while landmarks carry the window: where few are seen (midnight), each keyframe's
+        # pairwise (or network) pose is the visual measurement, and fewer keyframes lose it
         self._min_keyframe_gap_ns = (config.backend.keyframe_min_interval_s * 1e9
                                      if self.uses_imu else 0)
         # one camera + IMU: a moving start is solved from the first tracks (scale, gravity)
@@ -176,10 +178,13 @@ class VioPipeline:
                 frame.t_ns - anchor.t_ns >= b.keyframe_max_interval_s * 1e9):
             return True
         if (frame.t_ns - anchor.t_ns < self._min_keyframe_gap_ns
-                and not self._no_imu_at_all()):
+                and self.smoother.landmarks_carry and not self._no_imu_at_all()):
             return False
         parallax_rad, tracked = cue
-        return parallax_rad >= b.keyframe_parallax_rad or tracked < b.keyframe_min_tracked
+        keyframe = parallax_rad >= b.keyframe_parallax_rad or tracked < b.keyframe_min_tracked
+        if keyframe and frame.t_ns - anchor.t_ns < self._min_keyframe_gap_ns:
+            self.counters['keyframes inside the interval (few landmarks)'] += 1
+        return keyframe
 
     def _between_keyframes(self, anchor, frame, relative):
         """

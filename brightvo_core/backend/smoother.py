@@ -80,6 +80,7 @@ class SlidingWindowSmoother:
         self.recoveries = 0
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
+        self._landmarks_carried = False  # the newest keyframe's landmarks were its measurement
 
     def use_landmarks(self, window):
         """Take visual measurements as landmarks of feature tracks (a LandmarkWindow)."""
@@ -88,6 +89,16 @@ class SlidingWindowSmoother:
     @property
     def initialised(self):
         return self._last is not None
+
+    @property
+    def landmarks_carry(self):
+        """
+        Whether the newest keyframe's landmark observations were its visual measurement.
+
+        True when they were enough to leave the pairwise pose out (with IMU, at least
+        ``landmarks.min_observations``); False without landmarks or in a dark stretch.
+        """
+        return self._landmarks_carried
 
     @property
     def last(self):
@@ -233,8 +244,9 @@ class SlidingWindowSmoother:
         # Without IMU it stays in as well: a keyframe's projection factors leave before it is
         # marginalised, and nothing else would chain it to the next (the window's pose would
         # float: KITTI 01's smoother estimate was 6.0 m off against 2.2 m for odometry)
-        if between is not None and (seen is None or pim is None or len(seen[0])
-                                    < self.landmarks.config.min_observations):
+        self._landmarks_carried = (seen is not None and pim is not None and len(seen[0])
+                                   >= self.landmarks.config.min_observations)
+        if between is not None and not self._landmarks_carried:
             graph.add(between)
         if still:
             graph.add(gtsam.PriorFactorVector(V(k), np.zeros(3),
@@ -458,5 +470,6 @@ class SlidingWindowSmoother:
         self._smoother = None
         self._last = None
         self._stamps = {}
+        self._landmarks_carried = False
         if self.landmarks is not None:
             self.landmarks.clear()

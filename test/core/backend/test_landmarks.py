@@ -227,14 +227,28 @@ def test_a_hovering_camera_makes_keyframes_only_at_the_longest_interval(euroc_ba
 @pytest.mark.parametrize('mono', [False, True])
 def test_keyframes_follow_the_parallax(mono):
     # the day drive at 10 Hz: frames with little motion (the start, slow stretches) are
-    # between keyframes, but never all of them, and at least one in 5 is a keyframe; never
-    # two closer than backend.keyframe_min_interval_s (before it, in the turns, 31 of 100
-    # keyframes came 0.1 s after the last, stereo and mono alike)
+    # between keyframes, but never all of them, and at least one in 5 is a keyframe; no two
+    # closer than backend.keyframe_min_interval_s while the landmarks carry the window (before
+    # the interval, in the turns, 31 of 100 keyframes came 0.1 s after the last, stereo and
+    # mono alike): by day that is all but a few, each counted
     _, n, counters, _, keyframe_ns = odometry_ate('sim_day.mcap', 'tracks', mono)
     between = counters['frames between keyframes']
     assert 0.2 * n < between < 0.8 * n, counters
-    gaps_s = np.diff(keyframe_ns) * 1e-9
-    assert gaps_s.min() > BackendConfig().keyframe_min_interval_s - 1e-3, gaps_s
+    inside = np.diff(keyframe_ns) * 1e-9 < BackendConfig().keyframe_min_interval_s - 1e-3
+    assert inside.sum() == counters.get('keyframes inside the interval (few landmarks)', 0)
+    assert inside.sum() <= 0.05 * len(keyframe_ns), counters
+
+
+def test_where_landmarks_do_not_carry_the_keyframe_interval_gives_way():
+    # a keyframe with few landmark observations (a dark stretch) has the pairwise or network
+    # pose as its visual measurement: then every frame past the parallax test goes in. Told
+    # that the landmarks never carry, the day drive's turns make keyframes 0.1 s apart again
+    carry = mock.PropertyMock(return_value=False)
+    with mock.patch.object(SlidingWindowSmoother, 'landmarks_carry', carry):
+        _, _, counters, _, keyframe_ns = odometry_ate('sim_day.mcap', 'tracks')
+    inside = np.diff(keyframe_ns) * 1e-9 < BackendConfig().keyframe_min_interval_s - 1e-3
+    assert inside.sum() >= 10 and carry.called, counters
+    assert inside.sum() == counters['keyframes inside the interval (few landmarks)']
 
 
 @pytest.mark.parametrize('baseline_m, point_relinearised', [(0.5, False), (0.0, True)])
