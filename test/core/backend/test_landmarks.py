@@ -245,7 +245,8 @@ def test_where_landmarks_do_not_carry_the_keyframe_interval_gives_way():
     # that the landmarks never carry, the day drive's turns make keyframes 0.1 s apart again
     carry = mock.PropertyMock(return_value=False)
     with mock.patch.object(SlidingWindowSmoother, 'landmarks_carry', carry):
-        _, _, counters, _, keyframe_ns = odometry_ate('sim_day.mcap', 'tracks')
+        # not the cached run: that one is unpatched
+        _, _, counters, _, keyframe_ns = odometry_ate.__wrapped__('sim_day.mcap', 'tracks')
     inside = np.diff(keyframe_ns) * 1e-9 < BackendConfig().keyframe_min_interval_s - 1e-3
     assert inside.sum() >= 10 and carry.called, counters
     assert inside.sum() == counters['keyframes inside the interval (few landmarks)']
