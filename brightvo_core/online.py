@@ -39,11 +39,10 @@ _IMU_QUEUE = 20_000  # 50 s at 400 Hz: far more than one forward pass ever needs
 # average still drops, so latency stays bounded
 PENDING_FRAMES = 4
 _IDLE_WAIT_S = 0.1
-# how an image ended (OnlineEstimator's on_frame); a frame the pipeline holds back to estimate
-# later (none do today) would say no estimate
+_SYNC_WAIT_S = 0.005  # while an image waits for its IMU: how often its wait is checked
+# how an image ended (OnlineEstimator's on_frame; vo_node publishes it on ~/frames)
 ESTIMATED, NO_ESTIMATE, FAILED, DROPPED = 'estimated', 'no estimate', 'failed', 'dropped (busy)'
 FRAME_OUTCOMES = (ESTIMATED, NO_ESTIMATE, FAILED, DROPPED)
-_SYNC_WAIT_S = 0.005  # while an image waits for its IMU: how often its wait is checked
 
 
 class OnlineEstimator:

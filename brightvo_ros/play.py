@@ -43,8 +43,9 @@ import numpy as np
 
 _COMPRESSED = 'sensor_msgs/msg/CompressedImage'
 _IMAGE_TYPES = (_COMPRESSED, 'sensor_msgs/msg/Image')
-# a paced image waits for its predecessor's answer at most this many times the node's median
-# answer time (a keyframe's smoother or an alignment try is several frames' work)
+# a paced image waits for its predecessor's answer this many times the median answer delay,
+# once that is longer than --pace-timeout (a keyframe or an alignment try is several frames'
+# work)
 _PACE_TIMEOUT_MEDIANS = 4.0
 
 
@@ -61,7 +62,7 @@ class PlayOptions:
     duration_s: float = 0.0   # > 0: only this much of the bag (from its start)
     wait_for: tuple = ()      # topics that must have a subscriber before playing
     wait_timeout_s: float = 30.0
-    pace: str = ''            # nav_msgs/Odometry topic whose answers pace the images
+    pace: str = ''            # topic whose stamped answers pace the images (Pacer)
     pace_timeout_s: float = 0.5  # least wait for an answer (frames the node answers not)
 
 

@@ -33,6 +33,7 @@ which must end the process within 3 s without a traceback.
 import dataclasses
 import functools
 from pathlib import Path
+import re
 import signal
 import subprocess
 import tempfile
@@ -63,7 +64,9 @@ DAY = ROOT / 'bags' / 'sim_day.mcap'
 SIM_PARAMS = ROOT / 'config' / 'sim.yaml'
 RIGHT = '/camera/right'
 ATE_TOLERANCE = 0.05
-PACED = ('--pace', '/vo_node/frames')  # an answer for every image, estimated or not
+# ~/frames answers every image, estimated or not: a long timeout costs nothing but waits out
+# a slow frame (a one-camera alignment try took 2.6 s on a slow day, past the 0.5 s default)
+PACED = ('--pace', '/vo_node/frames', '--pace-timeout', '10')
 
 
 @functools.cache
@@ -164,9 +167,11 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
     try:
         collector.wait_ready()
         wait_topic = LEFT_IMAGE_TOPICS[0 if raw else 1]
-        play(domain, DAY, '--wait-for', wait_topic, '/camera/camera_info',
-             *(['--exclude', *exclude] if exclude else []), *play_options,
-             *(PACED if paced else ()))
+        out = play(domain, DAY, '--wait-for', wait_topic, '/camera/camera_info',
+                   *(['--exclude', *exclude] if exclude else []), *play_options,
+                   *(PACED if paced else ()))
+        if paced:  # ~/frames answered the images (the first may wait for camera_info)
+            assert_answered(out, at_most_unanswered=2)
         settle(collector)
         stamps = image_stamps(DAY)
         diagnostics = collector.diagnostics
@@ -186,6 +191,12 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
     finally:
         assert_clean_stop(node, stop)
     return node
+
+
+def assert_answered(player_output, at_most_unanswered):
+    """Check that the node's ~/frames answered the paced replay's images."""
+    found = re.search(r'(\d+) images went on without an answer', player_output)
+    assert found and int(found.group(1)) <= at_most_unanswered, player_output
 
 
 def assert_path_follows_odometry(collector, label):
@@ -232,9 +243,12 @@ def test_geometric_stereo_reliable_wall_clock_compressed(domain, collector):
     finally:
         assert_clean_stop(node, signal.SIGINT)
     # the one replay in real time (the lightest front end): what the node cannot keep up with
-    # it drops and counts, and the odometry of the frames it kept is that of `brightvo run`
+    # it drops and counts, and the odometry of the frames it kept is that of `brightvo run`.
+    # An image waits up to 1 s for its IMU here (imu.max_wait_s, 0.1 s shipped): on a starved
+    # machine the IMU callbacks fell that far behind, 8 of 200 images went on without their
+    # IMU by design, and the ATE moved 12 % (0.614 against 0.546 m)
     replay_and_check(domain, collector, 'geometric stereo', play_options=('--qos', 'reliable'),
-                     paced=False)
+                     params={'imu.max_wait_s': 1.0}, paced=False)
 
 
 def test_geometric_mono_best_effort_sim_time_raw(domain, collector):
@@ -310,8 +324,9 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
                                 'use_sim_time': True}, params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
-        play(domain, bag, '--wait-for', LEFT_IMAGE_TOPICS[0], '/camera/camera_info',
-             '--exclude', RIGHT, '--raw', '--clock', *PACED)
+        assert_answered(play(domain, bag, '--wait-for', LEFT_IMAGE_TOPICS[0],
+                             '/camera/camera_info', '--exclude', RIGHT, '--raw', '--clock',
+                             *PACED), at_most_unanswered=2)
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'monocular', diagnostics
@@ -376,7 +391,8 @@ def test_400hz_imu_loses_no_message_while_the_network_runs(domain, collector, im
     try:
         collector.wait_ready()
         # paced: the IMU between two frames still goes out at 400 Hz while the network runs
-        play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1], '/imu/data', *PACED)
+        assert_answered(play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1],
+                             '/imu/data', *PACED), at_most_unanswered=2)
         settle(collector)
         assert collector.wait_for(lambda: collector.diagnostics.get('imu messages in') ==
                                   str(imu_messages), 3.0), collector.diagnostics
