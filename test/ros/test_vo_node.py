@@ -308,8 +308,9 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     aligned (at quarter rate it passed on good days only). Paced by ~/frames, which answers
     every frame, the node processes all 110 frames on any machine. It still does not always
     align where `brightvo run` does (3.9 s in, 69 poses, 0.33 m): 79 poses and 0.76 m in one
-    of six paced runs here (the other five the run's to the digit), every frame and IMU sample
-    in; not understood yet (issue 14), so this holds the node to the bar of a moving start.
+    of seven paced runs on /clock here (three others printed theirs: the run's to the digit),
+    every frame and IMU sample in; not understood yet (issue 14), so this holds the node to
+    the bar of a moving start.
     """
     from brightvo_core.datasets.rosbag import write_from
     from brightvo_core.evaluation.report import evaluate
