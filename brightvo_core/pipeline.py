@@ -177,12 +177,12 @@ class VioPipeline:
         if cue is None or relative is None or (
                 frame.t_ns - anchor.t_ns >= b.keyframe_max_interval_s * 1e9):
             return True
-        if (frame.t_ns - anchor.t_ns < self._min_keyframe_gap_ns
-                and self.smoother.landmarks_carry and not self._no_imu_at_all()):
+        inside = frame.t_ns - anchor.t_ns < self._min_keyframe_gap_ns
+        if inside and self.smoother.landmarks_carry and not self._no_imu_at_all():
             return False
         parallax_rad, tracked = cue
         keyframe = parallax_rad >= b.keyframe_parallax_rad or tracked < b.keyframe_min_tracked
-        if keyframe and frame.t_ns - anchor.t_ns < self._min_keyframe_gap_ns:
+        if keyframe and inside:
             self.counters['keyframes inside the interval (few landmarks)'] += 1
         return keyframe
 

@@ -35,7 +35,7 @@ import dataclasses
 import sys
 import time
 
-from brightvo_core.datasets.messages import compressed_image_from_msg
+from brightvo_core.datasets.messages import compressed_image_from_msg, stamp_to_ns
 from brightvo_core.datasets.rosbag import BagReader
 from brightvo_core.errors import BrightVOError
 from brightvo_ros.conversions import message_class, rclpy_encoder
@@ -159,22 +159,24 @@ class Player:
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            msg = None  # deserialised only where needed, and then once
             if self.pacer is not None and msgtype in _IMAGE_TYPES:
+                msg = bag.deserialize(raw, msgtype)
                 # held past its time: what follows is late by as much
-                start_wall += self.pacer.hold(_header_stamp_ns(bag.deserialize(raw, msgtype)))
-            self._publish(bag, topic, msgtype, log_t_ns, raw)
+                start_wall += self.pacer.hold(stamp_to_ns(msg.header.stamp))
+            self._publish(bag, topic, msgtype, log_t_ns, raw, msg)
             if time.monotonic() - last_report > 5.0:
                 last_report = time.monotonic()
                 self.log(f'brightvo_play: loop {loop + 1}/{self.options.loops}, '
                          f'{(log_t_ns - start_bag) * 1e-9:.1f} s of '
                          f'{bag.duration_ns * 1e-9:.1f} s, {self.published} messages')
 
-    def _publish(self, bag, topic, msgtype, log_t_ns, raw):
+    def _publish(self, bag, topic, msgtype, log_t_ns, raw, msg=None):
         if self._clock is not None:
             self._publish_clock(log_t_ns)
         publisher, convert = self._publishers[topic]
         if convert:  # CompressedImage -> Image: decoded here, so the node gets raw pixels
-            frame = compressed_image_from_msg(bag.deserialize(raw, msgtype))
+            frame = compressed_image_from_msg(msg or bag.deserialize(raw, msgtype))
             publisher.publish(self.encoder.image(frame))
         else:
             publisher.publish(raw)
@@ -187,11 +189,6 @@ class Player:
         clock = message_class('rosgraph_msgs/msg/Clock')()
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
         self._clock.publish(clock)
-
-
-def _header_stamp_ns(msg):
-    stamp = getattr(msg, 'header', msg).stamp  # a message with a header, or a Header
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class Pacer:
@@ -234,7 +231,7 @@ class Pacer:
         raise BrightVOError(f'--pace: no publisher on {topic} after {wait_s:.0f} s')
 
     def _on_answer(self, msg):
-        stamp = _header_stamp_ns(msg)
+        stamp = stamp_to_ns(getattr(msg, 'header', msg).stamp)  # stamped, or a Header
         sent = self._sent.pop(stamp, None)
         if sent is None:
             return  # an answer from before a loop's start, or one we did not send

@@ -317,9 +317,7 @@ class VoNode(Node):
         self._publish(self.path_pub, self.encoder.path_of(state.t_ns, poses, frames.odom_frame))
 
     def _on_frame(self, t_ns, outcome):
-        header = Header(frame_id=outcome)
-        header.stamp.sec, header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-        self._publish(self.frames_pub, header)
+        self._publish(self.frames_pub, self.encoder.header(t_ns, outcome))
 
     def diagnostics(self):
         """Return every counter of the node, its intakes and the estimator, by name."""
