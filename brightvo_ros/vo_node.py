@@ -186,7 +186,7 @@ class VoNode(Node):
         Return the clock that bounds an image's wait for its IMU (OnlineEstimator's now_ns).
 
         With use_sim_time, the replay's /clock: the wait counts in bag time, so a player held
-        back (``brightvo_play --pace``) or starved of CPU makes no image go on without IMU.
+        back (``brightvo_play --pace``) makes no image go on without IMU.
         Otherwise the estimator's monotonic default (the system clock can jump).
         """
         if not self.get_parameter('use_sim_time').value:
