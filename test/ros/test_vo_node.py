@@ -44,7 +44,6 @@ from node_harness import (
     BIN,
     Collector,
     image_stamps,
-    LEFT_IMAGE_TOPICS,
     new_domain,
     NodeProcess,
     odometry_trajectory,
@@ -67,6 +66,20 @@ ATE_TOLERANCE = 0.05
 # ~/frames answers every image, estimated or not: a long timeout costs nothing but waits out
 # a slow frame (a one-camera alignment try took 2.6 s on a slow day, past the 0.5 s default)
 PACED = ('--pace', '/vo_node/frames', '--pace-timeout', '10')
+
+
+def subscribed(raw=False, mono=False, imu=True):
+    """
+    Return ``--wait-for`` with every sample-bag topic the node takes, for brightvo_play.
+
+    All of them, not just the camera's: a subscription matched late loses the first messages
+    (the IMU's first 0.5 s lost moved a one-camera moving start from 0.33 to 0.94 m).
+    """
+    suffix = '' if raw else '/compressed'
+    topics = [f'/camera/image_raw{suffix}', '/camera/camera_info']
+    if not mono:
+        topics += [f'{RIGHT}/image_raw{suffix}', f'{RIGHT}/camera_info']
+    return ('--wait-for', *topics, *(['/imu/data'] if imu else []))
 
 
 @functools.cache
@@ -166,8 +179,8 @@ def replay_and_check(domain, collector, label, frontend='geometric', mono=False,
                                 'compressed', **(params or {})}, params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
-        wait_topic = LEFT_IMAGE_TOPICS[0 if raw else 1]
-        out = play(domain, DAY, '--wait-for', wait_topic, '/camera/camera_info',
+        # the network's own front end takes one camera: the node subscribes no right one
+        out = play(domain, DAY, *subscribed(raw, mono or frontend == 'brightvo', imu),
                    *(['--exclude', *exclude] if exclude else []), *play_options,
                    *(PACED if paced else ()))
         if paced:  # ~/frames answered the images (the first may wait for camera_info)
@@ -306,11 +319,14 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     slow day); in real time, frames arriving meanwhile queued, past four the oldest was
     dropped (by design: the newest wins), and which frames went changed where one camera
     aligned (at quarter rate it passed on good days only). Paced by ~/frames, which answers
-    every frame, the node processes all 110 frames on any machine. It still does not always
-    align where `brightvo run` does (3.9 s in, 69 poses, 0.33 m): 79 poses and 0.76 m in one
-    of seven paced runs on /clock here (three others printed theirs: the run's to the digit),
-    every frame and IMU sample in; not understood yet (issue 14), so this holds the node to
-    the bar of a moving start.
+    every frame, the node processes all 110 frames on any machine. Session 16 saw 79 poses and
+    0.76 m in one of seven runs against `brightvo run`'s 69 poses and 0.33 m; the player then
+    waited for the camera's subscriptions only, and the IMU's first 0.5 s lost (by hand) gives
+    79 poses and 0.94 m: a later start that this cut aligns worse from (issue 14). Now the
+    player waits for every subscription and the node must have had every IMU message; the
+    bar stays that of a moving start until 16's run is shown to be that (session 17: 22 runs,
+    idle, beside three busy processes, stopped at random for 50-400 ms, /clock starting 30-200
+    messages late: all 69 poses, 0.328 m).
     """
     from brightvo_core.datasets.rosbag import write_from
     from brightvo_core.evaluation.report import evaluate
@@ -325,14 +341,15 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
                                 'use_sim_time': True}, params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
-        assert_answered(play(domain, bag, '--wait-for', LEFT_IMAGE_TOPICS[0],
-                             '/camera/camera_info', '--exclude', RIGHT, '--raw', '--clock',
-                             *PACED), at_most_unanswered=2)
+        assert_answered(play(domain, bag, *subscribed(raw=True, mono=True), '--exclude', RIGHT,
+                             '--raw', '--clock', *PACED), at_most_unanswered=2)
         settle(collector)
         diagnostics = collector.diagnostics
         assert diagnostics.get('camera') == 'monocular', diagnostics
         assert diagnostics.get('pipeline alignments') == '1', sorted(diagnostics.items())
         assert diagnostics.get('frames processed') == diagnostics.get('frames in'), diagnostics
+        imu_sent = len(image_stamps(bag, topic='/imu/data'))
+        assert diagnostics.get('imu messages in') == str(imu_sent), diagnostics
         assert len(collector.odometry) >= 0.5 * len(image_stamps(bag)), diagnostics
         ate = evaluate(odometry_trajectory(collector.odometry), ground_truth_trajectory(truth),
                        config.evaluation)['ate_rmse_m']
@@ -348,7 +365,7 @@ def test_bag_replayed_twice_resets_and_goes_on_and_reset_service_restarts(domain
         collector.wait_ready()
         player = subprocess.Popen(
             [str(BIN / 'brightvo_play'), str(DAY), '--clock', '--loop', '2', '--duration', '8',
-             '--wait-for', LEFT_IMAGE_TOPICS[1], '/camera/camera_info', *PACED],
+             *subscribed(), *PACED],
             env=ros_env(domain), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         assert collector.wait_for(lambda: len(collector.odometry) >= 30, 120.0)
         answer = collector.call_reset()
@@ -392,8 +409,8 @@ def test_400hz_imu_loses_no_message_while_the_network_runs(domain, collector, im
     try:
         collector.wait_ready()
         # paced: the IMU between two frames still goes out at 400 Hz while the network runs
-        assert_answered(play(domain, imu_400hz_bag, '--wait-for', LEFT_IMAGE_TOPICS[1],
-                             '/imu/data', *PACED), at_most_unanswered=2)
+        assert_answered(play(domain, imu_400hz_bag, *subscribed(mono=True), *PACED),
+                        at_most_unanswered=2)
         settle(collector)
         assert collector.wait_for(lambda: collector.diagnostics.get('imu messages in') ==
                                   str(imu_messages), 3.0), collector.diagnostics
