@@ -110,6 +110,9 @@ def over_bag(args):
     report('whole frame', result.stage_ms['frame'][1:])
     report('smoother, per keyframe', result.stage_ms['smoother'])
     report('ISAM2 update alone, per keyframe', result.stage_ms['isam2 update'])
+    for part in ('landmarks', 'read back'):  # the smoother stage's Python beside the update
+        if result.stage_ms.get(part):
+            report(f'{part}, per keyframe', result.stage_ms[part])
     odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True) or {}
     print(f'peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB; '
           f'odometry ATE {odom.get("ate_rmse_m", float("nan")):.2f} m over '

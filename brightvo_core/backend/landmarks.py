@@ -175,25 +175,27 @@ class LandmarkWindow:
                            self._robust(gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
         factors, values, seen = [], gtsam.Values(), []
         new = []
-        for track_id, (u, v), right_u, age in zip(tracked.ids.tolist(), tracked.points,
-                                                  tracked.right_x, tracked.ages.tolist(),
-                                                  strict=True):
+        ids = tracked.ids.tolist()
+        # per frame in numpy, not per point through GTSAM: a third of the smoother stage was
+        # this loop's Python (session 17)
+        consistent = self._consistent(ids, tracked.points, T_world_cam, sigma)
+        depths = self._from_disparity(tracked, T_world_cam)
+        rows = zip(ids, tracked.points.tolist(), tracked.ages.tolist(), strict=True)
+        for i, (track_id, (u, v), age) in enumerate(rows):
             if track_id in self._ended:
                 continue
-            stereo = self.stereo and np.isfinite(right_u) and (
-                u - right_u >= self.config.min_disparity_px)
-            right_u = right_u if stereo else None
             if track_id not in self._points:
-                if age < self.config.min_track_age:
-                    right_u = None  # its stereo depth may be noise's: it waits as one camera's
-                new.append((track_id, u, v, right_u))
-            elif self._consistent(track_id, u, v, T_world_cam, sigma):
-                factors.append(self._factor(index, track_id, u, v, right_u))
+                # a young track's stereo depth may be noise's: it waits as one camera's
+                stereo = depths[i] is not None and age >= self.config.min_track_age
+                new.append((track_id, u, v, tracked.right_x[i] if stereo else None,
+                            depths[i] if stereo else None))
+            elif consistent[i]:
+                factors.append(self._factor(index, track_id, u, v, self._right(tracked, i)))
                 seen.append(self._stamp(track_id, index))
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
-        for track_id, u, v, right_u in new[:max(0, self.config.max_points - len(seen))]:
-            if self._start(track_id, index, u, v, right_u, T_world_cam, values, factors):
+        for track_id, u, v, right_u, depth in new[:max(0, self.config.max_points - len(seen))]:
+            if self._start(track_id, index, u, v, right_u, depth, T_world_cam, values, factors):
                 seen.append(self._stamp(track_id, index))
         self.counts['landmarks'] = len(self._points)
         self.counts['observations'] = len(factors)
@@ -203,11 +205,12 @@ class LandmarkWindow:
         key = self._keys[track_id]
         return key, self._first[track_id] if track_id in self._stereo else index
 
-    def _start(self, track_id, index, u, v, right_u, T_world_cam, values, factors):
-        """Create the track's point if its depth is known now; return whether it was."""
-        point = None
-        if right_u is not None:
-            point = self._from_disparity(u, v, right_u, T_world_cam)
+    def _start(self, track_id, index, u, v, right_u, point, T_world_cam, values, factors):
+        """
+        Create the track's point if its depth is known now; return whether it was.
+
+        ``point``: its world position from a stereo depth (``right_u``), or None.
+        """
         if point is None:
             pending = self._pending.setdefault(track_id, [])
             pending.append((index, u, v, T_world_cam))
@@ -260,19 +263,44 @@ class LandmarkWindow:
         NEES reached 64 and 104.
         """
         scale = self.config.fold_sigma_scale * np.sqrt(len(observations))
-        folded = []
+        folded, models = [], {}  # (sigma, dimension) -> its robust model, made once
         for index, _, measurement in observations:
+            dim = 2 if measurement[2] is None else 3
             sigma = measurement[3] * scale
-            models = (self._robust(gtsam.noiseModel.Isotropic.Sigma(2, sigma)),
-                      self._robust(gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
-            folded.append(self._projection(index, key, measurement, models))
+            model = models.get((sigma, dim))
+            if model is None:
+                model = models[sigma, dim] = self._robust(
+                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma))
+            folded.append(self._projection(index, key, measurement, (model, model)))
         return folded
 
-    def _from_disparity(self, u, v, right_u, T_world_cam):
-        p_cam = points_from_disparity(self.K, self.baseline_m, [u, v], [right_u])[0]
-        if not 0 < p_cam[2] < self.config.max_distance_m:
+    def _right(self, tracked, i):
+        """Return track i's right x where it has a usable stereo match, else None."""
+        if not self.stereo:
             return None
-        return T_world_cam.transformFrom(p_cam)
+        right_u = tracked.right_x[i]
+        disparity = tracked.points[i, 0] - right_u  # NaN without a match
+        return float(right_u) if disparity >= self.config.min_disparity_px else None
+
+    def _from_disparity(self, tracked, T_world_cam):
+        """Return each track's world point from its stereo depth, or None (per track)."""
+        depths = [None] * len(tracked)
+        if not self.stereo or not len(tracked):
+            return depths
+        right_x = tracked.right_x
+        with np.errstate(invalid='ignore'):
+            matched = np.isfinite(right_x) & (tracked.points[:, 0] - right_x
+                                              >= self.config.min_disparity_px)
+        rows = np.flatnonzero(matched)
+        p_cam = points_from_disparity(self.K, self.baseline_m, tracked.points[rows],
+                                      right_x[rows])
+        near = (p_cam[:, 2] > 0) & (p_cam[:, 2] < self.config.max_distance_m)
+        T = T_world_cam.matrix()
+        world = p_cam @ T[:3, :3].T + T[:3, 3]
+        for row, point, ok in zip(rows.tolist(), world, near.tolist(), strict=True):
+            if ok:
+                depths[row] = point
+        return depths
 
     def _triangulate(self, pending):
         """Triangulate the first and newest observation when their rays are far enough apart."""
@@ -294,16 +322,29 @@ class LandmarkWindow:
                 return None
         return point
 
-    def _consistent(self, track_id, u, v, T_world_cam, sigma):
-        """Gate the observation against the point's projection; a far miss ends the track."""
-        p_cam = T_world_cam.transformTo(self._points[track_id])
-        if p_cam[2] > 0:
-            uv = self.K @ (p_cam / p_cam[2])
-            if np.hypot(uv[0] - u, uv[1] - v) <= self.config.gate_px * sigma:
-                return True
-        self._ended.add(track_id)
-        self.counts['gated'] += 1
-        return False
+    def _consistent(self, ids, points, T_world_cam, sigma):
+        """
+        Gate each track's observation against its point's projection (per track, a bool).
+
+        A far miss ends the track; a track without a point (or ended) is not consistent.
+        """
+        rows = [i for i, t in enumerate(ids) if t in self._points and t not in self._ended]
+        consistent = np.zeros(len(ids), bool)
+        if not rows:
+            return consistent
+        world = np.array([self._points[ids[i]] for i in rows])
+        T = T_world_cam.matrix()
+        p_cam = (world - T[:3, 3]) @ T[:3, :3]  # R^T (p - t), row by row
+        ahead = p_cam[:, 2] > 0
+        z = np.where(ahead, p_cam[:, 2], 1.0)
+        uv = np.stack([p_cam[:, 0] / z, p_cam[:, 1] / z, np.ones(len(z))], 1) @ self.K.T
+        miss = np.hypot(uv[:, 0] - points[rows, 0], uv[:, 1] - points[rows, 1])
+        ok = ahead & (miss <= self.config.gate_px * sigma)
+        consistent[rows] = ok
+        for i in np.asarray(rows)[~ok].tolist():
+            self._ended.add(ids[i])
+        self.counts['gated'] += int((~ok).sum())
+        return consistent
 
     def placed(self, slots):
         """Remember the smoother slots of the factors handed out last (in their order)."""

@@ -75,7 +75,9 @@ class SlidingWindowSmoother:
         self._last = None
         self._odom = OdomChain()  # survives resets: odom continues where it was
         # the ISAM2 update's own time, apart from the Python around it (the caller's
-        # 'smoother' stage): the one figure GTSAM's settings and the window size move
+        # 'smoother' stage): the one figure GTSAM's settings and the window size move; and
+        # the two largest parts of that Python: the landmark factors, the read-back
+        # (estimate and covariances)
         self.timings = timings if timings is not None else StageTimings()
         self.recoveries = 0
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
@@ -238,7 +240,10 @@ class SlidingWindowSmoother:
             velocity = (pose.translation() - last.nav.position()) / max(dt_s, 1e-6)
             graph.add(gtsam.PriorFactorVector(V(k), velocity, noise.unconstrained_velocity()))
         between = None if between is None else between[0]
+        start = time.perf_counter()
         seen = self._landmark_measurements(k, t_ns, tracks, pose)
+        if seen is not None:
+            self.timings.record('landmarks', start)
         # with few landmark observations (the first keyframes, a dark stretch) the pairwise
         # pose is the visual measurement: the same pixels, only one of the two in the graph.
         # Without IMU it stays in as well: a keyframe's projection factors leave before it is
@@ -273,7 +278,9 @@ class SlidingWindowSmoother:
             if seen is not None:
                 self.landmarks.placed(
                     list(self._smoother.getISAM2Result().getNewFactorsIndices())[first_landmark:])
+            start = time.perf_counter()
             self._read(k, t_ns)
+            self.timings.record('read back', start)
             if seen is not None:
                 self.landmarks.refresh(self._smoother.calculateEstimate())
         # GTSAM raises ValueError from its variable index when a marginalisation leaves the
@@ -353,14 +360,13 @@ class SlidingWindowSmoother:
     def _read(self, index, t_ns):
         sm = self._smoother
         pose = sm.calculateEstimatePose3(X(index))
-        previous, joint = self._increment(index, self._last)
+        previous, joint, self._velocity_cov = self._increment(index, self._last)
         self._advance_odom(previous, pose, joint)
         velocity = sm.calculateEstimateVector(V(index))
         bias = sm.calculateEstimateConstantBias(B(index))
         # X(k)'s marginal is the joint's lower block: one covariance query less a keyframe
         self._last = Keyframe(index, t_ns, gtsam.NavState(pose, velocity), bias,
                               joint[6:, 6:].copy())
-        self._velocity_cov = sm.marginalCovariance(V(index))
 
     def _advance_odom(self, previous, pose, joint):
         """
@@ -374,22 +380,29 @@ class SlidingWindowSmoother:
         self._odom.advance(previous, pose.matrix(), joint)
 
     def _increment(self, index, last):
-        """Return X(k-1)'s pose and the 12x12 joint covariance of X(k-1), X(k) (body tangent)."""
+        """
+        Return X(k-1)'s pose, the 12x12 joint covariance of X(k-1), X(k) and V(k)'s (3x3).
+
+        Poses in the body tangent. One joint query for all three: each query costs a pass
+        over the Bayes tree (0.3-0.7 ms a keyframe).
+        """
         sm, new = self._smoother, X(index)
         if last is not None and last.index == index - 1:
             try:
                 keys = (X(index - 1), new)
-                joint = sm.getISAM2().jointMarginalCovariance(list(keys))
+                joint = sm.getISAM2().jointMarginalCovariance([*keys, V(index)])
                 return (sm.calculateEstimatePose3(keys[0]).matrix(),
-                        np.block([[joint.at(a, b) for b in keys] for a in keys]))
+                        np.block([[joint.at(a, b) for b in keys] for a in keys]),
+                        joint.at(V(index), V(index)))
             except (RuntimeError, IndexError, ValueError):  # not in this window (re-seeded)
                 pass
         cov = np.zeros((12, 12))
         cov[6:, 6:] = sm.marginalCovariance(new)
+        velocity_cov = sm.marginalCovariance(V(index))
         if last is None:
-            return sm.calculateEstimatePose3(new).matrix(), cov
+            return sm.calculateEstimatePose3(new).matrix(), cov, velocity_cov
         cov[:6, :6] = last.pose_covariance
-        return last.nav.pose().matrix(), cov
+        return last.nav.pose().matrix(), cov, velocity_cov
 
     def _recover(self, index, t_ns, pose, velocity, err):
         """Re-seed at the predicted state, trusting it less than the last good one."""

@@ -70,6 +70,10 @@ def test_metrics_cover_fused_and_comparison_runs(run_dir):
     # the start)
     update, stage = timing['stages']['isam2 update'], timing['stages']['smoother']
     assert update['n'] >= stage['n'] and update['median_ms'] < stage['median_ms']
+    # and so are the two largest parts of the Python around it, once per keyframe each
+    for part in ('landmarks', 'read back'):
+        timed = timing['stages'][part]
+        assert timed['n'] == stage['n'] and timed['median_ms'] < stage['median_ms'], part
 
 
 def test_odometry_bag_has_odometry_path_and_tf_static(run_dir, bag):
