@@ -21,10 +21,12 @@ Per (bag, offset, cameras) it prints the published odometry's ATE (SE(3) aligned
 of the path), how long after the cut the first estimate came, the first speed against the
 truth's, and with one camera the visual-inertial alignment's tries and their median time;
 `--compare` reruns one camera with the alignment off (backend.vi_align_max_wait_s 0: the
-start before it). Plots ATE against the offset (OUT/moving_start.png). From the root:
+start before it). Plots ATE against the offset (OUT/moving_start.png); `--trace` also plots
+each run's speed against the truth's and its gyro bias over time (OUT/trace_*.png: where a
+start that began well went wrong). From the root:
 
     .venv/bin/python benchmarks/moving_start.py [--bags bags/sim_day.mcap ...]
-        [--offsets 0,3,6,9,12] [--compare] [--out runs/moving_start]
+        [--offsets 0,3,6,9,12] [--compare] [--trace] [--out runs/moving_start]
 """
 
 import argparse
@@ -41,10 +43,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_one(bag, mono, config, frontend='tracks'):
+def run_one(bag, mono, config, frontend='tracks', trace=None):
+    """Return the run's figures (a row); ``trace``: a path for its speed and bias plot."""
     config = runner.bag_extrinsics(bag, config)
     result = runner.run_pass(bag, config,
                              runner.make_frontend(frontend, bag, config, mono=mono))
+    if trace is not None:
+        plot_trace(result, trace)
     odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True) or {}
     truth = {s.t_ns: s for s in result.ground_truth}
     row = {'ate_m': odom.get('ate_rmse_m', float('nan')),
@@ -72,6 +77,8 @@ def main():
                         help='hybrid: the network gives the speed, no alignment needed')
     parser.add_argument('--compare', action='store_true',
                         help='also one camera with the alignment off')
+    parser.add_argument('--trace', action='store_true',
+                        help='plot the speed and gyro bias of each run over time')
     parser.add_argument('--out', default=str(ROOT / 'runs' / 'moving_start'))
     args = parser.parse_args()
     out = Path(args.out)
@@ -89,8 +96,10 @@ def main():
             for offset in offsets:
                 cut = write_from(bag, Path(tmp) / f'{Path(bag).stem}_{offset:g}.mcap', offset)
                 for name, mono, cfg in variants:
+                    trace = (out / f'trace_{Path(bag).stem}_{offset:g}_{name.split(",")[0]}'
+                             f'{"_off" if cfg is off else ""}.png') if args.trace else None
                     row = {'bag': Path(bag).name, 'offset_s': offset, 'cameras': name,
-                           **run_one(cut, mono, cfg, args.frontend)}
+                           **run_one(cut, mono, cfg, args.frontend, trace)}
                     rows.append(row)
                     print(f"{row['bag']:>16} +{offset:4.1f} s {name:>18}: ATE "
                           f"{row['ate_m']:7.3f} m ({row['ate_pct']:5.2f} %), first after "
@@ -123,6 +132,37 @@ def plot(rows, path, frontend):
     ax.grid(True, which='both', alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_trace(result, path):
+    """Speed (estimate and truth) and gyro bias of one run against time since the cut."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    truth = {s.t_ns: s for s in result.ground_truth}
+    t0 = result.ground_truth[0].t_ns
+    states = [s for s in result.states if s.t_ns in truth]
+    t_s = [(s.t_ns - t0) * 1e-9 for s in states]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    top.plot(t_s, [np.linalg.norm(s.velocity_world_m_s) for s in states], label='estimate')
+    top.plot(t_s, [np.linalg.norm(truth[s.t_ns].velocity_world_m_s) for s in states], 'k--',
+             label='truth')
+    top.set_ylabel('speed, m/s')
+    top.legend(fontsize=7)
+    gyro = np.array([s.gyro_bias_rad_s for s in states]).reshape(-1, 3)
+    for axis, name in enumerate('xyz'):
+        bottom.plot(t_s, gyro[:, axis], label=name)
+    bottom.set_ylabel('gyro bias, rad/s')
+    bottom.set_xlabel('s after the cut')
+    bottom.legend(fontsize=7)
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(path.stem)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
