@@ -22,8 +22,8 @@ of the path), how long after the cut the first estimate came, the first speed ag
 truth's, and with one camera the visual-inertial alignment's tries and their median time;
 `--compare` reruns one camera with the alignment off (backend.vi_align_max_wait_s 0: the
 start before it). Plots ATE against the offset (OUT/moving_start.png); `--trace` also plots
-each run's speed against the truth's and its gyro bias over time (OUT/trace_*.png: where a
-start that began well went wrong). From the root:
+each run's speed against the truth's, its tilt error and IMU biases over time
+(OUT/trace_*.png: where a start that began well went wrong). From the root:
 
     .venv/bin/python benchmarks/moving_start.py [--bags bags/sim_day.mcap ...]
         [--offsets 0,3,6,9,12] [--compare] [--trace] [--out runs/moving_start]
@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_one(bag, mono, config, frontend='tracks', trace=None):
-    """Return the run's figures (a row); ``trace``: a path for its speed and bias plot."""
+    """Return the run's figures (a row); ``trace``: a path for plot_trace's figure."""
     config = runner.bag_extrinsics(bag, config)
     result = runner.run_pass(bag, config,
                              runner.make_frontend(frontend, bag, config, mono=mono))
@@ -96,8 +96,9 @@ def main():
             for offset in offsets:
                 cut = write_from(bag, Path(tmp) / f'{Path(bag).stem}_{offset:g}.mcap', offset)
                 for name, mono, cfg in variants:
-                    trace = (out / f'trace_{Path(bag).stem}_{offset:g}_{name.split(",")[0]}'
-                             f'{"_off" if cfg is off else ""}.png') if args.trace else None
+                    label = name.split(',')[0] + ('_off' if cfg is off else '')
+                    trace = (out / f'trace_{Path(bag).stem}_{offset:g}_{label}.png'
+                             if args.trace else None)
                     row = {'bag': Path(bag).name, 'offset_s': offset, 'cameras': name,
                            **run_one(cut, mono, cfg, args.frontend, trace)}
                     rows.append(row)
@@ -136,7 +137,7 @@ def plot(rows, path, frontend):
 
 
 def plot_trace(result, path):
-    """Speed (estimate and truth) and gyro bias of one run against time since the cut."""
+    """Speed, tilt error and IMU biases of one run against time since the cut."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -146,19 +147,27 @@ def plot_trace(result, path):
     t0 = result.ground_truth[0].t_ns
     states = [s for s in result.states if s.t_ns in truth]
     t_s = [(s.t_ns - t0) * 1e-9 for s in states]
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    top.plot(t_s, [np.linalg.norm(s.velocity_world_m_s) for s in states], label='estimate')
-    top.plot(t_s, [np.linalg.norm(truth[s.t_ns].velocity_world_m_s) for s in states], 'k--',
-             label='truth')
-    top.set_ylabel('speed, m/s')
-    top.legend(fontsize=7)
-    gyro = np.array([s.gyro_bias_rad_s for s in states]).reshape(-1, 3)
-    for axis, name in enumerate('xyz'):
-        bottom.plot(t_s, gyro[:, axis], label=name)
-    bottom.set_ylabel('gyro bias, rad/s')
-    bottom.set_xlabel('s after the cut')
-    bottom.legend(fontsize=7)
-    for ax in (top, bottom):
+    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    axes[0].plot(t_s, [np.linalg.norm(s.velocity_world_m_s) for s in states], label='estimate')
+    axes[0].plot(t_s, [np.linalg.norm(truth[s.t_ns].velocity_world_m_s) for s in states], 'k--',
+                 label='truth')
+    axes[0].set_ylabel('speed, m/s')
+    axes[0].legend(fontsize=7)
+    # both frames are gravity-aligned: the angle between their "up" in the body is the tilt
+    # error, whatever the yaw (a steady acceleration taken for a tilt shows here)
+    axes[1].plot(t_s, [np.degrees(np.arccos(np.clip(
+        s.T_world_body[2, :3] @ truth[s.t_ns].T_world_body[2, :3], -1.0, 1.0)))
+        for s in states])
+    axes[1].set_ylabel('tilt error, deg')
+    for ax, field, unit in ((axes[2], 'gyro_bias_rad_s', 'rad/s'),
+                            (axes[3], 'accel_bias_m_s2', 'm/s^2')):
+        bias = np.array([getattr(s, field) for s in states]).reshape(-1, 3)
+        for axis, name in enumerate('xyz'):
+            ax.plot(t_s, bias[:, axis], label=name)
+        ax.set_ylabel(f'{field.split("_")[0]} bias, {unit}')
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel('s after the cut')
+    for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.suptitle(path.stem)
     fig.tight_layout()
