@@ -383,8 +383,7 @@ class SlidingWindowSmoother:
         """
         Return X(k-1)'s pose, the 12x12 joint covariance of X(k-1), X(k) and V(k)'s (3x3).
 
-        Poses in the body tangent. One joint query for all three: each query costs a pass
-        over the Bayes tree (0.3-0.7 ms a keyframe).
+        Poses in the body tangent. One joint query for all three, not a second one for V(k).
         """
         sm, new = self._smoother, X(index)
         if last is not None and last.index == index - 1:
