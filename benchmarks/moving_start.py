@@ -78,7 +78,7 @@ def main():
     parser.add_argument('--compare', action='store_true',
                         help='also one camera with the alignment off')
     parser.add_argument('--trace', action='store_true',
-                        help='plot the speed and gyro bias of each run over time')
+                        help='plot the speed, tilt error and IMU biases of each run over time')
     parser.add_argument('--out', default=str(ROOT / 'runs' / 'moving_start'))
     args = parser.parse_args()
     out = Path(args.out)

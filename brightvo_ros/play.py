@@ -176,7 +176,8 @@ class Player:
             self._publish_clock(log_t_ns)
         publisher, convert = self._publishers[topic]
         if convert:  # CompressedImage -> Image: decoded here, so the node gets raw pixels
-            frame = compressed_image_from_msg(msg or bag.deserialize(raw, msgtype))
+            msg = bag.deserialize(raw, msgtype) if msg is None else msg
+            frame = compressed_image_from_msg(msg)
             publisher.publish(self.encoder.image(frame))
         else:
             publisher.publish(raw)

@@ -179,7 +179,8 @@ class LandmarkWindow:
         # gating and stereo depths per frame in numpy, not per point through GTSAM: this
         # method was 4 of the smoother stage's 19 ms of CPU (median, session 17), now 2
         consistent = self._consistent(ids, tracked.points, T_world_cam, sigma)
-        depths = self._from_disparity(tracked, T_world_cam)
+        matched = self._stereo_matched(tracked)
+        depths = self._from_disparity(tracked, matched, T_world_cam)
         rows = zip(ids, tracked.points.tolist(), tracked.ages.tolist(), strict=True)
         for i, (track_id, (u, v), age) in enumerate(rows):
             if track_id in self._ended:
@@ -190,7 +191,8 @@ class LandmarkWindow:
                 new.append((track_id, u, v, tracked.right_x[i] if stereo else None,
                             depths[i] if stereo else None))
             elif consistent[i]:
-                factors.append(self._factor(index, track_id, u, v, self._right(tracked, i)))
+                right_u = float(tracked.right_x[i]) if matched[i] else None
+                factors.append(self._factor(index, track_id, u, v, right_u))
                 seen.append(self._stamp(track_id, index))
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
@@ -274,26 +276,22 @@ class LandmarkWindow:
             folded.append(self._projection(index, key, measurement, (model, model)))
         return folded
 
-    def _right(self, tracked, i):
-        """Return track i's right x where it has a usable stereo match, else None."""
+    def _stereo_matched(self, tracked):
+        """Return which tracks have a usable stereo match (enough disparity), per track."""
         if not self.stereo:
-            return None
-        right_u = tracked.right_x[i]
-        disparity = tracked.points[i, 0] - right_u  # NaN without a match
-        return float(right_u) if disparity >= self.config.min_disparity_px else None
+            return np.zeros(len(tracked), bool)
+        with np.errstate(invalid='ignore'):  # NaN: no match
+            return np.isfinite(tracked.right_x) & (tracked.points[:, 0] - tracked.right_x
+                                                   >= self.config.min_disparity_px)
 
-    def _from_disparity(self, tracked, T_world_cam):
+    def _from_disparity(self, tracked, matched, T_world_cam):
         """Return each track's world point from its stereo depth, or None (per track)."""
         depths = [None] * len(tracked)
-        if not self.stereo or not len(tracked):
-            return depths
-        right_x = tracked.right_x
-        with np.errstate(invalid='ignore'):
-            matched = np.isfinite(right_x) & (tracked.points[:, 0] - right_x
-                                              >= self.config.min_disparity_px)
         rows = np.flatnonzero(matched)
+        if not len(rows):
+            return depths
         p_cam = points_from_disparity(self.K, self.baseline_m, tracked.points[rows],
-                                      right_x[rows])
+                                      tracked.right_x[rows])
         near = (p_cam[:, 2] > 0) & (p_cam[:, 2] < self.config.max_distance_m)
         T = T_world_cam.matrix()
         world = p_cam @ T[:3, :3].T + T[:3, 3]
