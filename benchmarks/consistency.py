@@ -15,35 +15,57 @@
 """
 Consistency of the published odometry: position and yaw NEES on simulated drives.
 
-For each condition a drive is simulated (kept in OUT/<condition>/ for the next run) and run
-with each front end, stereo + IMU and mono + IMU, as `brightvo run` does. Prints ATE (SE(3)
-aligned, m and % of the path) and the mean NEES of the published odometry (`fused_odom`)
-against ground truth aligned at the first pose (goal: between 1 and 9, a consistent
-estimator gives 3 for position and 1 for yaw), and plots each run's position error with its
-3-sigma bound (OUT/<condition>_<front end>_<cameras>.png). From the project root:
+For each condition and seed a drive is simulated (kept in OUT/<condition>/ for seed 1,
+OUT/seed<N>/<condition>/ for the others, for the next run) and run with each front end,
+stereo + IMU and mono + IMU, as `brightvo run` does. Prints ATE (SE(3) aligned, m and % of
+the path) and the mean NEES of the published odometry (`fused_odom`) against ground truth
+aligned at the first pose (goal: between 1 and 9, a consistent estimator gives 3 for position
+and 1 for yaw), and plots each run's position error with its 3-sigma bound
+(OUT/[seed<N>_]<condition>_<front end>_<cameras>.png). With several seeds it also prints the
+median and worst ATE of each row over them and plots every run's ATE
+(OUT/ate_over_seeds.png); the rows go to OUT/consistency.json.
 
-    .venv/bin/python benchmarks/consistency.py [--conditions day,dusk,night] [--out runs/nees]
+A single run's ATE moves a lot for small changes of the method (README: a 1 % change of one
+threshold moved two-camera drives by -15 to +41 %, one camera's by up to 8x): compare
+methods over several seeds. From the project root:
+
+    .venv/bin/python benchmarks/consistency.py [--conditions day,dusk,night] [--seeds 1,2,3,4]
+        [--out runs/nees]
 """
 
 import argparse
 import dataclasses
+import json
 from pathlib import Path
 
 from brightvo_core import runner
 from brightvo_core.config import load_config
 from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
 from brightvo_core.evaluation.consistency import nees
+from brightvo_core.fileio import write_text_atomic
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def drive(out, condition, duration_s, seed, scale):
-    bag = out / condition / 'sim.mcap'
-    if not bag.exists():
-        simulate(SimulationSpec(condition, duration_s, seed, scale, compress=True),
-                 out / condition, overwrite=True)
+    """Return the drive's bag, simulated first unless one of the same spec is there."""
+    folder = out / condition if seed == 1 else out / f'seed{seed}' / condition
+    bag, spec = folder / 'sim.mcap', SimulationSpec(condition, duration_s, seed, scale,
+                                                    compress=True)
+    if not bag.exists() or not _same_spec(folder / 'simulation.json', spec):
+        simulate(spec, folder, overwrite=True)
     return bag
+
+
+def _same_spec(path, spec):
+    """Whether the drive kept at ``path`` was simulated with ``spec`` (seed, length, size)."""
+    try:
+        kept = json.loads(path.read_text())['spec']
+    except (OSError, ValueError, KeyError):
+        return False
+    return all(kept.get(k) == v for k, v in dataclasses.asdict(spec).items()
+               if k in ('condition', 'duration_s', 'seed', 'scale'))
 
 
 def run_one(bag, frontend, mono, config):
@@ -90,7 +112,7 @@ def main():
     parser.add_argument('--frontends', default='geometric,tracks')
     parser.add_argument('--cameras', default='stereo,mono')
     parser.add_argument('--duration', type=float, default=60.0)
-    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--seeds', default='1', help='comma-separated drive seeds')
     parser.add_argument('--scale', type=float, default=0.5)
     parser.add_argument('--config', default=str(ROOT / 'config' / 'sim.yaml'))
     parser.add_argument('--out', default='runs/nees')
@@ -99,25 +121,75 @@ def main():
     config = load_config(args.config)
     config = dataclasses.replace(config, backend=dataclasses.replace(config.backend,
                                                                      mode='fused'))
-    print(f'{args.duration:.0f} s drives, seed {args.seed}, scale {args.scale}; published '
+    seeds = [int(x) for x in args.seeds.split(',')]
+    print(f'{args.duration:.0f} s drives, seeds {args.seeds}, scale {args.scale}; published '
           'odometry, NEES against ground truth aligned at the first pose')
-    print(f'{"condition":<9} {"front end":<10} {"cameras":<7} {"ATE m":>7} {"ATE %":>6} '
-          f'{"NEES pos":>9} {"NEES yaw":>9} {"in 95%":>7} resets', flush=True)
-    for condition in args.conditions.split(','):
-        bag = drive(out, condition, args.duration, args.seed, args.scale)
-        for frontend in args.frontends.split(','):
-            for cameras in args.cameras.split(','):
-                result, m = run_one(bag, frontend, cameras == 'mono', config)
-                if 'nees_position_mean' not in m:
-                    print(f'{condition:<9} {frontend:<10} {cameras:<7} {m.get("error", "n/a")}')
-                    continue
-                print(f'{condition:<9} {frontend:<10} {cameras:<7} {m["ate_rmse_m"]:7.3f} '
-                      f'{100 * m["ate_rmse_m"] / m["path_length_m"]:6.2f} '
-                      f'{m["nees_position_mean"]:9.2f} {m["nees_yaw_mean"]:9.2f} '
-                      f'{m["nees_position_in_95pct"]:7.2f} '
-                      f'{result.counters.get("resets", 0)}', flush=True)
-                plot(result, config, out / f'{condition}_{frontend}_{cameras}.png',
-                     f'{condition}, {frontend}, {cameras} + IMU')
+    print(f'{"seed":>4} {"condition":<9} {"front end":<10} {"cameras":<7} {"ATE m":>7} '
+          f'{"ATE %":>6} {"NEES pos":>9} {"NEES yaw":>9} {"in 95%":>7} resets', flush=True)
+    rows = []
+    for seed in seeds:
+        for condition in args.conditions.split(','):
+            bag = drive(out, condition, args.duration, seed, args.scale)
+            for frontend in args.frontends.split(','):
+                for cameras in args.cameras.split(','):
+                    rows.append(run_row(bag, seed, condition, frontend, cameras, config, out))
+    if len(seeds) > 1:
+        summarise(rows, out)
+    write_text_atomic(out / 'consistency.json', json.dumps(rows, indent=1))
+
+
+def run_row(bag, seed, condition, frontend, cameras, config, out):
+    """Run one drive with one front end; print its line, plot it, return its figures."""
+    result, m = run_one(bag, frontend, cameras == 'mono', config)
+    row = {'seed': seed, 'condition': condition, 'frontend': frontend, 'cameras': cameras}
+    head = f'{seed:>4} {condition:<9} {frontend:<10} {cameras:<7}'
+    if 'nees_position_mean' not in m:
+        print(f'{head} {m.get("error", "n/a")}', flush=True)
+        return row
+    row.update(ate_m=m['ate_rmse_m'], ate_pct=100 * m['ate_rmse_m'] / m['path_length_m'],
+               nees_position=m['nees_position_mean'], nees_yaw=m['nees_yaw_mean'],
+               in_95=m['nees_position_in_95pct'], resets=result.counters.get('resets', 0))
+    print(f'{head} {row["ate_m"]:7.3f} {row["ate_pct"]:6.2f} {row["nees_position"]:9.2f} '
+          f'{row["nees_yaw"]:9.2f} {row["in_95"]:7.2f} {row["resets"]}', flush=True)
+    prefix = '' if seed == 1 else f'seed{seed}_'
+    plot(result, config, out / f'{prefix}{condition}_{frontend}_{cameras}.png',
+         f'{condition}, seed {seed}, {frontend}, {cameras} + IMU')
+    return row
+
+
+def summarise(rows, out):
+    """Print each (condition, front end, cameras) row's median and worst ATE over the seeds."""
+    groups = {}
+    for row in rows:
+        key = (row['condition'], row['frontend'], row['cameras'])
+        groups.setdefault(key, []).append(row.get('ate_pct', np.nan))
+    print(f'over seeds: {"condition":<9} {"front end":<10} {"cameras":<7} median ATE %  '
+          'worst ATE %  runs')
+    for (condition, frontend, cameras), ate in groups.items():
+        ate = np.asarray(ate, float)
+        worst = np.nan if np.isnan(ate).any() else ate.max()  # a failed run is the worst
+        print(f'{"":12}{condition:<9} {frontend:<10} {cameras:<7} {np.nanmedian(ate):12.2f} '
+              f'{worst:12.2f} {len(ate):5d}')
+    plot_over_seeds(groups, out / 'ate_over_seeds.png')
+
+
+def plot_over_seeds(groups, path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(groups)), 4))
+    for i, ate in enumerate(groups.values()):
+        ate = np.asarray(ate, float)
+        ax.plot(np.full(len(ate), i), ate, 'o', alpha=0.7)
+        ax.plot([i - 0.3, i + 0.3], [np.nanmedian(ate)] * 2, 'k-')
+    ax.set_xticks(range(len(groups)), ['\n'.join(k) for k in groups], fontsize=8)
+    ax.set_yscale('log')
+    ax.set_ylabel('ATE, % of the path (one dot a seed, line: median)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 if __name__ == '__main__':

@@ -100,6 +100,38 @@ class Camera:
                                       criteria=_UNDISTORT_CRITERIA)
         return out.reshape(-1, 2)
 
+    def rotated(self, points, R_prev_cur):
+        """
+        (N, 2) raw pixels -> where they appear after the raw camera turns by ``R_prev_cur``.
+
+        Exact for points at infinity; near points move more, by their translation's parallax.
+        A ray turned behind the camera keeps its pixel.
+        """
+        points = np.asarray(points, np.float64).reshape(-1, 2)
+        if len(points) == 0:
+            return points.copy()
+        K, D = self.raw.K, np.array(self.raw.distortion)
+        src = points.reshape(-1, 1, 2)
+        if self.model == 'fisheye':
+            rays = cv2.fisheye.undistortPoints(src, K, D)
+        else:
+            rays = cv2.undistortPoints(src, K, D if self.model == 'standard' else None,
+                                       criteria=_UNDISTORT_CRITERIA)
+        rays = np.column_stack([rays.reshape(-1, 2), np.ones(len(points))])
+        turned = rays @ np.asarray(R_prev_cur, float)  # x_cur = R_prev_cur^T x_prev
+        ahead = turned[:, 2] > 1e-6
+        out = points.copy()
+        if not ahead.any():
+            return out
+        obj = turned[ahead].reshape(-1, 1, 3)
+        zero = np.zeros((3, 1))
+        if self.model == 'fisheye':
+            uv, _ = cv2.fisheye.projectPoints(obj, zero, zero, K, D)
+        else:
+            uv, _ = cv2.projectPoints(obj, zero, zero, K, D if self.model == 'standard' else None)
+        out[ahead] = uv.reshape(-1, 2)
+        return out
+
     def remap(self, image):
         """Return the rectified image (the maps are built at the first call)."""
         if self.identity:

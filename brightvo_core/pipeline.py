@@ -75,6 +75,10 @@ class VioPipeline:
         self._keyframe_cue = getattr(self.frontend, 'keyframe_cue', None)
         # a hybrid front end: the network's pose of the same pair, a factor of its own
         self._network_pose = getattr(self.frontend, 'network_pose', None)
+        # a front end that tracks from frame to frame can start from the gyro's turn
+        self._expect_rotation = getattr(self.frontend, 'expect_rotation', None)
+        e = config.extrinsics
+        self._R_imu_cam = (np.linalg.inv(e.T_body_imu) @ e.T_body_cam)[:3, :3]
         if self._tracks is not None:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam))
@@ -152,7 +156,7 @@ class VioPipeline:
         if not self.smoother.initialised:
             self._keyframe = None
         anchor = self._keyframe or previous
-        relative = self._front_end(anchor, frame)
+        relative = self._front_end(anchor, previous, frame)
         if self._keyframe is None:
             states = self._initialise(previous, frame, relative)
         else:
@@ -203,17 +207,28 @@ class VioPipeline:
             return self.smoother.predict(segment, status)
         return self.smoother.follow(frame.t_ns, relative, status)
 
-    def _front_end(self, previous, frame):
+    def _front_end(self, anchor, previous, frame):
+        """Return the front end's motion from ``anchor`` (the last keyframe) to ``frame``."""
         if self.frontend is None:
             return None
         start = time.perf_counter()
-        relative = self.frontend.estimate(previous, frame)
+        self._hint_rotation(previous, frame)
+        relative = self.frontend.estimate(anchor, frame)
         self.timings.record('frontend', start)
         if relative is None:
             self.counters['frames without visual motion'] += 1
         else:
             self._last_vo_ns = frame.t_ns
         return relative
+
+    def _hint_rotation(self, previous, frame):
+        """Tell a front end that tracks how the gyro turned the camera since ``previous``."""
+        if self._expect_rotation is None:
+            return
+        segment = self._imu_segment(previous.t_ns, frame.t_ns, False)
+        if segment is not None:
+            R_cam = self._R_imu_cam.T @ segment.rotation() @ self._R_imu_cam
+            self._expect_rotation(previous.t_ns, frame.t_ns, R_cam)
 
     def _imu_segment(self, t0_ns, t1_ns, count=True):
         if not self.uses_imu:

@@ -16,9 +16,10 @@
 Feature tracks over many frames: the measurements a sliding-window VIO keeps landmarks from.
 
 Each corner gets an id when it is detected and keeps it while KLT follows it from frame to
-frame. A track ends when KLT loses it, when tracking it back does not return to where it
-started (forward-backward check), or when it disagrees with the frame's epipolar geometry
-(MAGSAC on the fundamental matrix of the undistorted points). When tracks thin out, new
+frame, starting where the gyro's turn since the last frame puts it when the IMU is there. A
+track ends when KLT loses it, when tracking it back does not return to where it started
+(forward-backward check), or when it disagrees with the frame's epipolar geometry (MAGSAC on
+the fundamental matrix of the undistorted points). When tracks thin out, new
 corners are detected in the grid cells that have fewest, away from the live ones, so the
 points stay spread over the image (a well-conditioned pose needs them spread). With a right
 camera every live track is matched into the right image per frame (KLT along the rectified
@@ -62,8 +63,13 @@ class TrackerConfig:
     # (median 0.0006); by day real corners have a median of 0.008. Off by default: at 0.0015
     # the tracks last longer and stereo + IMU improved (60 s drives: day 0.36 -> 0.30 m, night
     # 0.88 -> 0.75 m), but it also drops weak real texture near the car, and one camera lost
-    # scale after moving starts (the day bag cut 6 s in: 0.66 -> 6.5 m)
+    # scale after moving starts (the day bag cut 6 s in: 0.66 -> 6.5 m). Session 18, over the
+    # 60 s drives of seeds 1-4, two cameras, ATE summed over the seeds in two runs each
+    # (forward_backward_px 1.0 and 0.99): day 1.12 / 1.01 -> 0.97 / 0.91 m, night 3.45 / 3.27
+    # -> 2.95 / 2.94 m; but at midnight no track is left, and hybrid stereo went 4.7 -> 19.7 m
     noise_floor: float = 0.0
+    # start KLT where the gyro's turn since the last frame moves each track (``_guess``)
+    gyro_guess: bool = True
 
 
 def darkness(image, dark_level):
@@ -137,12 +143,17 @@ class FeatureTracker:
         self._ids = np.zeros(0, np.int64)
         self._ages = np.zeros(0, np.int64)
 
-    def track(self, frame):
-        """Follow the live tracks into ``frame`` (an ImageFrame), top up, match stereo."""
+    def track(self, frame, R_prev_cur=None):
+        """
+        Follow the live tracks into ``frame`` (an ImageFrame), top up, match stereo.
+
+        ``R_prev_cur``: the raw left camera's turn since the frame tracked last (the gyro's),
+        or None; KLT then starts each track where that turn moves it (``_guess``).
+        """
         image = self._enhance(frame.image)
         counts = {}
         if self._image is not None and len(self._ids):
-            self._follow(self._image, image, counts)
+            self._follow(self._image, image, counts, R_prev_cur)
         self._top_up(image, counts)
         self._image = image
         points = self.camera.undistort(self._raw)
@@ -155,12 +166,11 @@ class FeatureTracker:
                             points, right_x, self._ages.copy(),
                             darkness(frame.image, self.dark_level), counts)
 
-    def _follow(self, previous, image, counts):
+    def _follow(self, previous, image, counts, R_prev_cur):
         p0 = self._raw.reshape(-1, 1, 2)
-        p1, ok1, _ = cv2.calcOpticalFlowPyrLK(previous, image, p0, None, winSize=_LK_WINDOW,
-                                              maxLevel=_LK_LEVELS)
-        back, ok2, _ = cv2.calcOpticalFlowPyrLK(image, previous, p1, None, winSize=_LK_WINDOW,
-                                                maxLevel=_LK_LEVELS)
+        p1, ok1, _ = self._klt(previous, image, p0, self._guess(p0, R_prev_cur))
+        back, ok2, _ = self._klt(image, previous, p1, self._guess(
+            p1, None if R_prev_cur is None else R_prev_cur.T))
         p1 = p1.reshape(-1, 2)
         h, w = image.shape[:2]
         inside = ((p1[:, 0] >= 0) & (p1[:, 0] <= w - 1) & (p1[:, 1] >= 0)
@@ -178,6 +188,28 @@ class FeatureTracker:
         self._ids = self._ids[good]
         self._ages = self._ages[good] + 1
         counts['tracked'] = int(good.sum())
+
+    def _guess(self, points, R_prev_cur):
+        """
+        Return KLT's initial positions: where the camera's turn moves ``points`` (or None).
+
+        A turn moves every track at once, by up to tens of pixels; started from the old
+        position, KLT settles on the wrong period of a repeating texture (a facade's windows)
+        consistently enough to pass both checks. Sim day bag, 8-11 s: of the tracks that pass
+        forward-backward, 29 % land > 2 px from the true geometry's position, 9 % when KLT
+        starts from the true turn (and 9 % from the true turn and depth: translation adds
+        little between frames).
+        """
+        if R_prev_cur is None or not self.config.gyro_guess:
+            return None
+        return self.camera.rotated(points.reshape(-1, 2), R_prev_cur).astype(
+            np.float32).reshape(-1, 1, 2)
+
+    @staticmethod
+    def _klt(image_a, image_b, points, guess):
+        flags = 0 if guess is None else cv2.OPTFLOW_USE_INITIAL_FLOW
+        return cv2.calcOpticalFlowPyrLK(image_a, image_b, points, guess, winSize=_LK_WINDOW,
+                                        maxLevel=_LK_LEVELS, flags=flags)
 
     def _epipolar_inliers(self, p0, p1, good, counts):
         """Mask of the tracks that fit the frame's fundamental matrix (all when undetermined)."""

@@ -46,6 +46,7 @@ class HybridFrontend:
         self.tracks = tracks.tracks
         self.keyframe_cue = tracks.keyframe_cue
         self.landmark_window = tracks.landmark_window
+        self.expect_rotation = tracks.expect_rotation
         self._last = None  # the frame the network saw last
         self._chained = None  # the network's RelativePose from the keyframe to self._last
         self._network_pose = None

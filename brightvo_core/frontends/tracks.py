@@ -53,6 +53,7 @@ class TrackFrontend:
         # the frames tracked lately, newest last: the last keyframe is among them
         self._recent = collections.deque(maxlen=_RECENT_FRAMES)
         self.window = None  # the LandmarkWindow handed to the smoother (for diagnostics)
+        self._turn = None  # (t_prev_ns, t_cur_ns, R_prev_cur) of the raw left camera, gyro's
 
     @property
     def camera(self):
@@ -83,6 +84,21 @@ class TrackFrontend:
         """
         return self._cue
 
+    def expect_rotation(self, t_prev_ns, t_cur_ns, R_prev_cur):
+        """
+        Take the gyro's turn of the raw left camera between two frames, for the next ``estimate``.
+
+        Used only when those are the frames tracked last and next (KLT's starting guess).
+        """
+        self._turn = (t_prev_ns, t_cur_ns, np.asarray(R_prev_cur, float))
+
+    def _turn_into(self, current):
+        turn, self._turn = self._turn, None
+        if turn is None or not self._recent or (turn[0], turn[1]) != (
+                self._recent[-1].t_ns, current.t_ns):
+            return None
+        return turn[2]
+
     def estimate(self, previous, current):
         """
         Track ``current`` and return its motion from ``previous``.
@@ -96,7 +112,7 @@ class TrackFrontend:
             self._recent.clear()
             last = self.tracker.track(previous)
             self._recent.append(last)
-        now = self.tracker.track(current)
+        now = self.tracker.track(current, self._turn_into(current))
         self._recent.append(now)
         self._pair = (last, now)
         _, i0, i1 = np.intersect1d(last.ids, now.ids, assume_unique=True, return_indices=True)

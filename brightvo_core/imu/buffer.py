@@ -25,6 +25,7 @@ import collections
 from dataclasses import dataclass
 import logging
 
+from brightvo_core.geometry import so3_exp
 from brightvo_core.types import ImuSample
 import numpy as np
 
@@ -44,6 +45,19 @@ class ImuSegment:
     def max_gap_ns(self):
         stamps = [s.t_ns for s in self.samples]
         return int(np.max(np.diff(stamps))) if len(stamps) > 1 else 0
+
+    def rotation(self):
+        """
+        R_imu0_imu1: the gyro's rotation over the segment (midpoint rule, bias not removed).
+
+        For predictions where a bias of a few 0.01 rad/s does not matter (a frame's KLT
+        guess: 0.003 rad over 0.1 s at 0.03 rad/s); the smoother's preintegration is what
+        estimates motion.
+        """
+        R = np.eye(3)
+        for a, b in zip(self.samples[:-1], self.samples[1:], strict=True):
+            R = R @ so3_exp(0.5 * (a.gyro_rad_s + b.gyro_rad_s) * ((b.t_ns - a.t_ns) * 1e-9))
+        return R
 
 
 def interpolate(a, b, t_ns):

@@ -74,6 +74,30 @@ def test_undistorted_points_are_the_pinhole_projection(intrinsics):
     assert np.linalg.norm(raw[inside] - ideal[inside], axis=1).max() > 20
 
 
+PINHOLE = CameraIntrinsics(640, 480, 400.0, 400.0, 320.0, 240.0)
+
+
+@pytest.mark.parametrize('intrinsics', [EUROC_CAM0, FISHEYE, PINHOLE],
+                         ids=['radtan', 'equidistant', 'pinhole'])
+def test_a_turn_moves_far_points_where_the_lens_puts_them(intrinsics):
+    """Camera.rotated (KLT's guess from the gyro) against OpenCV's forward model."""
+    points = scene_points(seed=4) * 1e4  # far: a turn alone moves them
+    R_prev_cur = so3_exp([0.02, -0.06, 0.03])
+    before, seen = project(intrinsics, points)
+    after, still = project(intrinsics, points, make_transform(R_prev_cur.T, np.zeros(3)))
+    both = seen & still
+    moved = Camera(intrinsics).rotated(before[both], R_prev_cur)
+    assert both.sum() > 100
+    assert np.abs(moved - after[both]).max() < 1e-3
+    assert np.linalg.norm(after[both] - before[both], axis=1).min() > 5  # a real turn
+
+
+def test_a_ray_turned_behind_the_camera_keeps_its_pixel():
+    half_turn = so3_exp([0.0, np.pi, 0.0])
+    np.testing.assert_array_equal(Camera(PINHOLE).rotated([[100.0, 50.0]], half_turn),
+                                  [[100.0, 50.0]])
+
+
 def test_a_camera_without_distortion_is_the_identity():
     plain = CameraIntrinsics(64, 48, 50.0, 50.0, 32.0, 24.0)
     camera = Camera(plain)

@@ -199,3 +199,85 @@ def test_sensor_noise_alone_gives_no_corners():
     assert tracked(floor, 0.0) == [0, 0]
     assert min(tracked(None, 0.0)) > 200  # the default: off (TrackerConfig says why)
     assert min(tracked(floor, texture)) > 100
+
+
+@pytest.mark.parametrize('axis', [(0.0, 1.0, 0.0), (0.3, 1.0, 0.2)], ids=['pan', 'tilted'])
+def test_a_fast_turn_is_followed_from_the_gyros_guess(axis):
+    """
+    A real EuRoC frame turned by 0.12 rad through its lens (55 px at the centre) in a frame.
+
+    From the gyro's turn KLT starts beside each track's new place and finds it; from the old
+    place it loses many (measured: 88 / 78 % of the corners that stay in view found within
+    1 px with the guess, 62 / 54 % without; a pure turn leaves the epipolar check
+    ill-posed, which costs some of either).
+    """
+    from brightvo_core.camera import Camera
+    from brightvo_core.geometry import so3_exp
+    from brightvo_core.types import ImageFrame
+    import cv2
+
+    sequence = euroc()
+    first = next(iter(sequence.frames()))
+    first = first[0] if isinstance(first, tuple) else first
+    camera = Camera(sequence.intrinsics)
+    R = so3_exp(0.12 * np.asarray(axis) / np.linalg.norm(axis))  # R_prev_cur
+    h, w = first.image.shape[:2]
+    v, u = np.mgrid[0:h, 0:w]
+    source = camera.rotated(np.column_stack([u.ravel(), v.ravel()]), R.T)
+    source = source.astype(np.float32).reshape(h, w, 2)
+    second = ImageFrame(first.t_ns + 50_000_000,
+                        cv2.remap(first.image, source[..., 0], source[..., 1], cv2.INTER_LINEAR),
+                        first.encoding, first.frame_id)
+
+    def found(turn):
+        tracker = FeatureTracker(camera)
+        before = tracker.track(first)
+        after = tracker.track(second, turn)
+        truth = camera.rotated(before.raw, R)
+        in_view = ((truth[:, 0] > 15) & (truth[:, 0] < w - 15) & (truth[:, 1] > 15)
+                   & (truth[:, 1] < h - 15))
+        _, i0, i1 = np.intersect1d(before.ids, after.ids, return_indices=True)
+        close = np.linalg.norm(after.raw[i1] - truth[i0], axis=1) < 1.0
+        return close.sum() / in_view.sum()
+
+    guided, unguided = found(R), found(None)
+    assert guided > 0.7, guided
+    assert unguided < guided - 0.15, (guided, unguided)
+
+
+def test_the_pipeline_hands_the_tracks_the_gyros_turn_of_the_camera():
+    """
+    Each frame's turn since the one before, from the IMU into the camera's axes.
+
+    Against the sample day bag's true camera rotations: what is left is the gyro's bias and
+    noise (measured: at most 0.001 rad, against turns of up to 0.06 rad a frame).
+    """
+    from unittest import mock
+
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+    from brightvo_core.frontends.tracks import TrackFrontend
+    from brightvo_core.geometry import rotation_angle_rad
+
+    root = Path(__file__).resolve().parents[2]
+    bag = root / 'bags' / 'sim_day.mcap'
+    config = runner.bag_extrinsics(bag, load_config(root / 'config' / 'sim.yaml'))
+    turns = []
+    expect = TrackFrontend.expect_rotation
+
+    def recorded(self, t_prev_ns, t_cur_ns, R_prev_cur):
+        turns.append((t_prev_ns, t_cur_ns, R_prev_cur))
+        return expect(self, t_prev_ns, t_cur_ns, R_prev_cur)
+
+    with mock.patch.object(TrackFrontend, 'expect_rotation', recorded):
+        result = runner.run_pass(bag, config, runner.make_frontend('tracks', bag, config,
+                                                                   mono=True))
+    T_world_cam = {s.t_ns: s.T_world_body @ config.extrinsics.T_body_cam
+                   for s in result.ground_truth}
+    errors, angles = [], []
+    for t0, t1, R in turns:
+        true = T_world_cam[t0][:3, :3].T @ T_world_cam[t1][:3, :3]
+        errors.append(rotation_angle_rad(true.T @ R))
+        angles.append(rotation_angle_rad(true))
+    assert len(turns) >= result.counters['frames'] - 2
+    assert max(errors) < 0.002 and max(angles) > 0.04, (max(errors), max(angles))

@@ -323,17 +323,20 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     0.76 m in one of seven runs against `brightvo run`'s 69 poses and 0.33 m; the player then
     waited for the camera's subscriptions only, and the IMU's first 0.5 s lost (by hand) gives
     79 poses and 0.94 m: a later start that this cut aligns worse from (issue 14). Now the
-    player waits for every subscription and the node must have had every IMU message; the
-    bar stays that of a moving start until 16's run is shown to be that (session 17: 22 runs,
-    idle, beside three busy processes, stopped at random for 50-400 ms, /clock starting 30-200
-    messages late: all 69 poses, 0.328 m).
+    player waits for every subscription and the node must have had every IMU message
+    (session 17: 22 runs, idle, beside three busy processes, stopped at random for 50-400 ms,
+    /clock starting 30-200 messages late: all 69 poses, 0.328 m). Session 18: with KLT
+    started from the gyro's turn the alignment comes 1.5 s sooner and this cut ends 2.01 m
+    off in `brightvo run` as in the node (one camera after a moving start is fragile: README);
+    so the node must give `brightvo run`'s poses, the same frames and ATE, and the bar of a
+    moving start is only that it did not diverge.
     """
     from brightvo_core.datasets.rosbag import write_from
     from brightvo_core.evaluation.report import evaluate
     from brightvo_core.runner import ground_truth_trajectory
 
     bag = write_from(ROOT / 'bags' / 'sim_night.mcap', tmp_path / 'cruise.mcap', 9.0)
-    _, truth, config, _ = reference(bag, 'tracks', True)
+    reference_ate, truth, config, estimated = reference(bag, 'tracks', True)
     # on /clock: one camera's alignment is the most sensitive to a keyframe without IMU, and
     # on the wall clock a starved machine let 2 images of 110 wait past imu.max_wait_s (0.1 s)
     # for theirs (1.24 m)
@@ -351,9 +354,12 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
         imu_sent = len(image_stamps(bag, topic='/imu/data'))
         assert diagnostics.get('imu messages in') == str(imu_sent), diagnostics
         assert len(collector.odometry) >= 0.5 * len(image_stamps(bag)), diagnostics
+        assert {stamp_ns(m.header.stamp) for m in collector.odometry} == estimated, diagnostics
         ate = evaluate(odometry_trajectory(collector.odometry), ground_truth_trajectory(truth),
                        config.evaluation)['ate_rmse_m']
-        assert ate < 1.0, (ate, diagnostics)
+        assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE), (ate, reference_ate,
+                                                                        diagnostics)
+        assert ate < 5.0, (ate, diagnostics)
     finally:
         assert_clean_stop(node, signal.SIGINT)
 

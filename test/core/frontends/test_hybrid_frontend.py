@@ -135,3 +135,25 @@ def test_one_camera_without_imu_takes_the_scale_from_the_network():
     metrics = runner.metrics_against(result.states, result.ground_truth, config)
     # measured: 199 of 200 frames, 5.4 m over the 132 m drive (the network alone: 5.2 m)
     assert len(result.states) >= 195 and metrics['ate_rmse_m'] < 8.0, metrics
+
+
+def test_one_camera_started_while_driving_holds_the_scale_with_the_network(tmp_path):
+    """
+    The day bag cut 6 s in (cruising, then speeding up): no alignment wait, and on track.
+
+    Measured: the first pose 0.1 s after the cut, 0.20 m ATE over the rest (``tracks``
+    alone: 5.2 m, its alignment 3.1 s in; README, one camera on a car).
+    """
+    from pathlib import Path
+
+    from brightvo_core import runner
+    from brightvo_core.config import load_config
+    from brightvo_core.datasets.rosbag import write_from
+
+    root = Path(__file__).resolve().parents[3]
+    bag = write_from(root / 'bags' / 'sim_day.mcap', tmp_path / 'cruise.mcap', 6.0)
+    config = runner.bag_extrinsics(bag, load_config(root / 'config' / 'sim.yaml'))
+    result = runner.run_pass(bag, config, runner.make_frontend('hybrid', bag, config, mono=True))
+    assert result.states[0].t_ns - result.ground_truth[0].t_ns < 0.5e9
+    metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
+    assert metrics['ate_rmse_m'] < 0.6, metrics

@@ -60,6 +60,20 @@ def test_between_interpolates_exactly_at_both_ends():
     np.testing.assert_allclose(segment.samples[-1].accel_m_s2[0], 0.25)
 
 
+def test_a_segment_turns_by_the_gyro_it_holds():
+    """R_imu0_imu1 of a turn at a steady rate: exp(w t), whatever the samples' spacing."""
+    from brightvo_core.geometry import so3_exp
+
+    w = np.array([0.3, -0.2, 1.1])
+    buffer = ImuBuffer(ImuConfig())
+    for t in [0, 4, 9, 15, 20, 27, 33]:
+        buffer.add(ImuSample(t * MS, w, [0.0, 0.0, 9.81]))
+    segment = buffer.between(2 * MS, 30 * MS)
+    np.testing.assert_allclose(segment.rotation(), so3_exp(w * 0.028), atol=1e-12)
+    np.testing.assert_allclose(buffer.between(2 * MS, 3 * MS).rotation(),
+                               so3_exp(w * 0.001), atol=1e-12)
+
+
 def test_between_needs_coverage_at_both_ends():
     buffer = filled([10, 20, 30])
     assert buffer.between(5 * MS, 25 * MS) is None
