@@ -246,6 +246,8 @@ def test_geometric_stereo_reliable_wall_clock_compressed(domain, collector):
         assert collector.diagnostics['publish_tf'].startswith('off (tf2_ros not importable')
         # every topic of the node follows the launch file's table (odom/imu_rate included)
         graph = collector.node
+        # its diagnostics can come before the graph lists the node (NodeNameNonExistentError)
+        assert collector.wait_for(lambda: 'vo_node' in graph.get_node_names(), 10.0)
         topics = {name for name, _ in graph.get_publisher_names_and_types_by_node('vo_node', '/')
                   + graph.get_subscriber_names_and_types_by_node('vo_node', '/')}
         own = topics - {'/diagnostics', '/rosout', '/parameter_events', '/clock',
@@ -339,9 +341,12 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
     reference_ate, truth, config, estimated = reference(bag, 'tracks', True)
     # on /clock: one camera's alignment is the most sensitive to a keyframe without IMU, and
     # on the wall clock a starved machine let 2 images of 110 wait past imu.max_wait_s (0.1 s)
-    # for theirs (1.24 m)
+    # for theirs (1.24 m). /clock is no cure alone: rclpy keeps one /clock message (depth 1),
+    # so a node behind on its callbacks jumps to the newest time while its IMU still queues;
+    # in one full-suite run the ATE then came out 3.29 against 2.01 m. Hence a 1 s wait here.
     node = NodeProcess(domain, {'frontend': 'tracks', 'image_transport': 'raw',
-                                'use_sim_time': True}, params_file=SIM_PARAMS)
+                                'use_sim_time': True, 'imu.max_wait_s': 1.0},
+                       params_file=SIM_PARAMS)
     try:
         collector.wait_ready()
         assert_answered(play(domain, bag, *subscribed(raw=True, mono=True), '--exclude', RIGHT,
@@ -357,8 +362,11 @@ def test_feature_tracks_mono_start_while_driving(domain, collector, tmp_path):
         assert {stamp_ns(m.header.stamp) for m in collector.odometry} == estimated, diagnostics
         ate = evaluate(odometry_trajectory(collector.odometry), ground_truth_trajectory(truth),
                        config.evaluation)['ate_rmse_m']
-        assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE), (ate, reference_ate,
-                                                                        diagnostics)
+        # a string, so pytest prints every counter (it shortens a tuple's repr)
+        counters = ', '.join(f'{k}: {v}' for k, v in sorted(diagnostics.items()))
+        assert 'sync images without IMU (waited too long)' not in diagnostics, counters
+        assert ate == pytest.approx(reference_ate, rel=ATE_TOLERANCE), (
+            f'{ate:.3f} m against {reference_ate:.3f} m; {counters}')
         assert ate < 5.0, (ate, diagnostics)
     finally:
         assert_clean_stop(node, signal.SIGINT)
