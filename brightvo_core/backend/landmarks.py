@@ -16,12 +16,13 @@
 Landmarks in the window: feature tracks as 3-D points L(n) observed from keyframes X(k).
 
 Each observation is a projection factor on (X(k), L(n)): a stereo factor (left u, right u, v)
-where the track has a stereo match in that frame, a monocular one otherwise, both with a
-Huber kernel so a bad match pulls with bounded force. A landmark starts at its first stereo
-depth, or, with one camera, once two of its observations see it under enough parallax
-(triangulated from the keyframe poses of then); a weak prior (metres) keeps a point that is
-left with one monocular observation from being undetermined without adding information
-worth the name.
+where the track has a stereo match in that frame, a monocular one otherwise, with a robust
+kernel: with one camera Huber's, so a bad match pulls with bounded force; with a stereo rig
+Tukey's in a lit frame, so a match far off does not pull at all (``LandmarkConfig.
+stereo_tukey_c``). A landmark starts at its first stereo depth, or, with one camera, once
+two of its observations see it under enough parallax (triangulated from the keyframe poses
+of then); a weak prior (metres) keeps a point that is left with one monocular observation
+from being undetermined without adding information worth the name.
 
 Why explicit points and not GTSAM's smart factors: the Python wrapper's only smart factor for
 a stereo rig linearises to a rank-deficient Hessian that the smoother's QR elimination cannot
@@ -68,6 +69,22 @@ class LandmarkConfig:
     # 20 s); the real EuRoC snippet gave 1 mm at 0.25 and at 1 px
     pixel_sigma_px: float = 0.25
     huber_k: float = 1.345        # in sigmas: the usual 95 %-efficiency Huber threshold
+    # a stereo rig's observations take Tukey's biweight instead, which gives a match beyond
+    # this many sigmas no weight at all (Huber's keeps pulling with bounded force); 0: Huber.
+    # Redescending is safe there because a stereo point starts at its depth, close to where
+    # it is; one camera's starts from a degree of parallax and would lose the observations
+    # that place it (Tukey 4 took a day drive of seed 3 from 0.52 to 31 m). Session 20, 60 s
+    # drives, stereo + IMU, ATE % of the path, median over seeds 1-4 (and held-out seeds 5-8),
+    # Huber / Tukey 4 / Tukey 5: night 0.249 / 0.169 / 0.205 (0.283 / 0.216 / 0.248), day
+    # 0.080 / 0.053 / 0.058 (0.105 / 0.071 / 0.063), dusk 0.118 / 0.096 / 0.094, rain 0.172 /
+    # 0.115 / 0.124; KITTI 01 head 2.00 / 1.94 / 1.95 m; the real EuRoC snippet 4.0 / 7.3 /
+    # 4.2 mm. At night 18 % of the live observations were beyond Huber's threshold (9 % by
+    # day), on EuRoC 26 %: a real camera's matches are worse than 0.25 px, and 4 sigmas (1
+    # px) cut into them. So 5 until the sigma is calibrated per camera. A frame darker than
+    # the front end's dark level (its sigma inflated: headlights only) keeps Huber: most of
+    # its corners are sensor noise, and Tukey 4 took hybrid stereo at midnight from 4.69 /
+    # 3.76 to 9.43 / 5.11 m (seeds 1, 2)
+    stereo_tukey_c: float = 5.0
     gate_px: float = 8.0          # a prediction this far off ends the track's use
     max_distance_m: float = 120.0
     min_disparity_px: float = 1.0
@@ -128,9 +145,14 @@ class LandmarkWindow:
         """Whether points start from stereo depths (a rectified pair), not triangulation."""
         return self.baseline_m > 0
 
-    def _robust(self, unit):
-        return gtsam.noiseModel.Robust.Create(
-            gtsam.noiseModel.mEstimator.Huber.Create(self.config.huber_k), unit)
+    def _robust(self, unit, frame_sigma):
+        """Robust ``unit``: Tukey for a stereo rig's frames at full light, else Huber."""
+        c = self.config
+        lit = frame_sigma <= c.pixel_sigma_px  # the frame's darkness did not inflate it
+        kernel = (gtsam.noiseModel.mEstimator.Tukey.Create(c.stereo_tukey_c)
+                  if self.stereo and lit and c.stereo_tukey_c > 0 else
+                  gtsam.noiseModel.mEstimator.Huber.Create(c.huber_k))
+        return gtsam.noiseModel.Robust.Create(kernel, unit)
 
     def clear(self):
         """Forget every landmark (a new smoother starts)."""
@@ -171,8 +193,8 @@ class LandmarkWindow:
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
         sigma = self.config.pixel_sigma_px * tracked.darkness
         if self._noise is None or self._noise[0] != sigma:  # one pair of models per frame
-            self._noise = (sigma, self._robust(gtsam.noiseModel.Isotropic.Sigma(2, sigma)),
-                           self._robust(gtsam.noiseModel.Isotropic.Sigma(3, sigma)))
+            self._noise = (sigma, *(self._robust(gtsam.noiseModel.Isotropic.Sigma(dim, sigma),
+                                                 sigma) for dim in (2, 3)))
         factors, values, seen = [], gtsam.Values(), []
         new = []
         ids = tracked.ids.tolist()
@@ -272,7 +294,7 @@ class LandmarkWindow:
             model = models.get((sigma, dim))
             if model is None:
                 model = models[sigma, dim] = self._robust(
-                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma))
+                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma), measurement[3])
             folded.append(self._projection(index, key, measurement, (model, model)))
         return folded
 

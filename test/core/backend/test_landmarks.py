@@ -117,6 +117,26 @@ def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
     assert factors == []  # the track stays ended
 
 
+@pytest.mark.parametrize('darkness, redescends', [(1.0, True), (2.0, False)])
+def test_a_lit_stereo_frame_gives_a_far_match_no_pull(darkness, redescends):
+    """Tukey in a lit stereo frame: a match beyond 5 sigmas adds no more error, Huber's does."""
+    def error_of_a_match(off_sigmas):
+        window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
+        _, values, _ = window.observe(0, frame(0, [7], [[320.0, 240.0]], [300.0]), np.eye(4))
+        values.insert(X(1), gtsam.Pose3())  # the camera did not move: the point is where it was
+        u = 320.0 + off_sigmas * window.config.pixel_sigma_px * darkness
+        seen = dataclasses.replace(frame(1, [7], [[u, 240.0]], [u - 20.0]), darkness=darkness)
+        (factor,), _, _ = window.observe(1, seen, np.eye(4))
+        return factor.error(values)
+
+    near, far = error_of_a_match(6.0), error_of_a_match(7.0)  # both inside the 8-sigma gate
+    assert near > 1.0
+    if redescends:
+        assert far == pytest.approx(near)
+    else:
+        assert far > 1.1 * near
+
+
 def test_one_camera_waits_for_parallax_then_uses_every_observation():
     window = LandmarkWindow(K, np.eye(4))
     point = np.array([2.0, 0.0, 10.0])
