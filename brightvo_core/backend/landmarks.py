@@ -75,16 +75,23 @@ class LandmarkConfig:
     # it is; one camera's starts from a degree of parallax and would lose the observations
     # that place it (Tukey 4 took a day drive of seed 3 from 0.52 to 31 m). Session 20, 60 s
     # drives, stereo + IMU, ATE % of the path, median over seeds 1-4 (and held-out seeds 5-8),
-    # Huber / Tukey 4 / Tukey 5: night 0.249 / 0.169 / 0.205 (0.283 / 0.216 / 0.248), day
-    # 0.080 / 0.053 / 0.058 (0.105 / 0.071 / 0.063), dusk 0.118 / 0.096 / 0.094, rain 0.172 /
-    # 0.115 / 0.124; KITTI 01 head 2.00 / 1.94 / 1.95 m; the real EuRoC snippet 4.0 / 7.3 /
-    # 4.2 mm. At night 18 % of the live observations were beyond Huber's threshold (9 % by
-    # day), on EuRoC 26 %: a real camera's matches are worse than 0.25 px, and 4 sigmas (1
-    # px) cut into them. So 5 until the sigma is calibrated per camera. A frame darker than
-    # the front end's dark level (its sigma inflated: headlights only) keeps Huber: most of
-    # its corners are sensor noise, and Tukey 4 took hybrid stereo at midnight from 4.69 /
-    # 3.76 to 9.43 / 5.11 m (seeds 1, 2)
+    # Huber / Tukey 4 / Tukey 5, from the first keyframe: night 0.249 / 0.169 / 0.205 (0.283 /
+    # 0.216 / 0.248), day 0.080 / 0.053 / 0.058 (0.105 / 0.071 / 0.063), dusk 0.118 / 0.096 /
+    # 0.094, rain 0.172 / 0.115 / 0.124; KITTI 01 head 2.00 / 1.94 / 1.95 m; the real EuRoC
+    # snippet 4.0 / 7.3 / 4.2 mm. At night 18 % of the live observations were beyond Huber's
+    # threshold (9 % by day), on EuRoC 26 %: a real camera's matches are worse than 0.25 px,
+    # and 4 sigmas (1 px) cut into them. So 5 until the sigma is calibrated per camera. A
+    # frame darker than the front end's dark level (its sigma inflated: headlights only)
+    # keeps Huber: most of its corners are sensor noise, and Tukey 4 took hybrid stereo at
+    # midnight from 4.69 / 3.76 to 9.43 / 5.11 m (seeds 1, 2)
     stereo_tukey_c: float = 5.0
+    # Huber still for this many keyframes after the window starts: the states are unsure
+    # then, and a prediction more than 5 sigmas off is their error, not the match's. Starts
+    # while driving (`benchmarks/moving_start.py`, stereo, cut 9 s day / 6 s night): Huber
+    # 0.31 / 0.36 m, Tukey from the start 0.97 / 0.90 m, after 15 keyframes 0.27 / 0.27 m;
+    # 60 s drives night 0.178 (0.224), day 0.067 (0.055), dusk 0.104, rain 0.110 %; KITTI 01
+    # head 1.97 m, EuRoC 4.0 mm
+    tukey_after_keyframes: int = 15
     gate_px: float = 8.0          # a prediction this far off ends the track's use
     max_distance_m: float = 120.0
     min_disparity_px: float = 1.0
@@ -135,7 +142,8 @@ class LandmarkWindow:
                                                       K[1, 2], max(baseline_m, 1e-9))
         self.baseline_m = baseline_m
         self.body_cam = gtsam.Pose3(np.asarray(T_body_cam, float))
-        self._noise = None  # (sigma, mono, stereo) robust models of the frame being observed
+        # (sigma, Tukey or not, mono, stereo): the robust models of the frame being observed
+        self._noise = None
         self.counts = {'landmarks': 0, 'observations': 0, 'gated': 0}
         self._serial = 0  # the next point's key L(n)
         self.clear()
@@ -145,13 +153,15 @@ class LandmarkWindow:
         """Whether points start from stereo depths (a rectified pair), not triangulation."""
         return self.baseline_m > 0
 
-    def _robust(self, unit, frame_sigma):
-        """Robust ``unit``: Tukey for a stereo rig's frames at full light, else Huber."""
+    def _uses_tukey(self, frame_sigma, settled=True):
+        """Whether a frame's observations take Tukey: a stereo rig, full light, settled."""
         c = self.config
         lit = frame_sigma <= c.pixel_sigma_px  # the frame's darkness did not inflate it
-        kernel = (gtsam.noiseModel.mEstimator.Tukey.Create(c.stereo_tukey_c)
-                  if self.stereo and lit and c.stereo_tukey_c > 0 else
-                  gtsam.noiseModel.mEstimator.Huber.Create(c.huber_k))
+        return self.stereo and lit and settled and c.stereo_tukey_c > 0
+
+    def _robust(self, unit, tukey):
+        kernel = (gtsam.noiseModel.mEstimator.Tukey.Create(self.config.stereo_tukey_c) if tukey
+                  else gtsam.noiseModel.mEstimator.Huber.Create(self.config.huber_k))
         return gtsam.noiseModel.Robust.Create(kernel, unit)
 
     def clear(self):
@@ -167,6 +177,7 @@ class LandmarkWindow:
         self._placed = []     # (track id, keyframe or None for a prior, measurement) per factor
         self._observed = set()
         self._ended = set()   # track ids gated out: never used again
+        self._keyframes = 0   # keyframes observed since the window started (Tukey after some)
 
     def __len__(self):
         """Return the number of live points."""
@@ -187,14 +198,16 @@ class LandmarkWindow:
         marginalises it with that keyframe; a monocular one its newest observation's.
         """
         self._observed.add(index)
+        self._keyframes += 1
         if self._ended and len(tracked):
             oldest = int(tracked.ids.min())  # ids only grow: an older one never comes back
             self._ended = {i for i in self._ended if i >= oldest}
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
         sigma = self.config.pixel_sigma_px * tracked.darkness
-        if self._noise is None or self._noise[0] != sigma:  # one pair of models per frame
-            self._noise = (sigma, *(self._robust(gtsam.noiseModel.Isotropic.Sigma(dim, sigma),
-                                                 sigma) for dim in (2, 3)))
+        tukey = self._uses_tukey(sigma, self._keyframes > self.config.tukey_after_keyframes)
+        if self._noise is None or self._noise[:2] != (sigma, tukey):  # one pair a frame
+            self._noise = (sigma, tukey, *(self._robust(
+                gtsam.noiseModel.Isotropic.Sigma(dim, sigma), tukey) for dim in (2, 3)))
         factors, values, seen = [], gtsam.Values(), []
         new = []
         ids = tracked.ids.tolist()
@@ -264,7 +277,7 @@ class LandmarkWindow:
     def _factor(self, index, track_id, u, v, right_u):
         measurement = (u, v, right_u, self._noise[0])
         self._placed.append((track_id, index, measurement))
-        return self._projection(index, self._keys[track_id], measurement, self._noise[1:])
+        return self._projection(index, self._keys[track_id], measurement, self._noise[2:])
 
     def _projection(self, index, key, measurement, models):
         """Return one observation's factor; ``models``: the (mono, stereo) noise to use."""
@@ -294,7 +307,7 @@ class LandmarkWindow:
             model = models.get((sigma, dim))
             if model is None:
                 model = models[sigma, dim] = self._robust(
-                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma), measurement[3])
+                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma), self._uses_tukey(measurement[3]))
             folded.append(self._projection(index, key, measurement, (model, model)))
         return folded
 

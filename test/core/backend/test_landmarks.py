@@ -26,7 +26,7 @@ from pathlib import Path
 from unittest import mock
 
 from brightvo_core import runner
-from brightvo_core.backend.landmarks import LandmarkWindow
+from brightvo_core.backend.landmarks import LandmarkConfig, LandmarkWindow
 from brightvo_core.backend.smoother import SlidingWindowSmoother
 from brightvo_core.config import BackendConfig, BrightVOConfig, load_config
 from brightvo_core.tracking import TrackedFrame
@@ -117,11 +117,17 @@ def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
     assert factors == []  # the track stays ended
 
 
-@pytest.mark.parametrize('darkness, redescends', [(1.0, True), (2.0, False)])
-def test_a_lit_stereo_frame_gives_a_far_match_no_pull(darkness, redescends):
-    """Tukey in a lit stereo frame: a match beyond 5 sigmas adds no more error, Huber's does."""
+@pytest.mark.parametrize('darkness, settle_keyframes, redescends',
+                         [(1.0, 0, True), (2.0, 0, False), (1.0, 15, False)])
+def test_a_lit_stereo_frame_gives_a_far_match_no_pull(darkness, settle_keyframes, redescends):
+    """
+    Tukey in a lit stereo frame of a settled window: a match beyond 5 sigmas adds no error.
+
+    Huber's error goes on growing in a dark frame and in a window that has just started.
+    """
     def error_of_a_match(off_sigmas):
-        window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
+        config = LandmarkConfig(tukey_after_keyframes=settle_keyframes)
+        window = LandmarkWindow(K, np.eye(4), baseline_m=0.5, config=config)
         _, values, _ = window.observe(0, frame(0, [7], [[320.0, 240.0]], [300.0]), np.eye(4))
         values.insert(X(1), gtsam.Pose3())  # the camera did not move: the point is where it was
         u = 320.0 + off_sigmas * window.config.pixel_sigma_px * darkness
