@@ -19,10 +19,11 @@ Each observation is a projection factor on (X(k), L(n)): a stereo factor (left u
 where the track has a stereo match in that frame, a monocular one otherwise, with a robust
 kernel: with one camera Huber's, so a bad match pulls with bounded force; with a stereo rig
 Tukey's in a lit frame once the window has settled, so a match far off does not pull at all
-(``LandmarkConfig.stereo_tukey_c``, ``tukey_after_keyframes``). A landmark starts at its first stereo depth, or, with one camera, once
-two of its observations see it under enough parallax (triangulated from the keyframe poses
-of then); a weak prior (metres) keeps a point that is left with one monocular observation
-from being undetermined without adding information worth the name.
+(``LandmarkConfig.stereo_tukey_c``, ``tukey_after_keyframes``). A landmark starts at its
+first stereo depth, or, with one camera, once two of its observations see it under enough
+parallax (triangulated from the keyframe poses of then); a weak prior (metres) keeps a point
+that is left with one monocular observation from being undetermined without adding
+information worth the name.
 
 Why explicit points and not GTSAM's smart factors: the Python wrapper's only smart factor for
 a stereo rig linearises to a rank-deficient Hessian that the smoother's QR elimination cannot
