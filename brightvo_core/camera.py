@@ -89,14 +89,18 @@ class Camera:
         points = np.asarray(points, np.float64).reshape(-1, 2)
         if self.identity or len(points) == 0:
             return points.copy()
+        return self._undistorted(points, self.R, self.K)
+
+    def _undistorted(self, points, R=None, P=None):
+        """(N, 2) raw pixels -> normalised rays of the raw camera, or pixels of (R, P)."""
         src = points.reshape(-1, 1, 2)
         D = np.array(self.raw.distortion)
         if self.model == 'fisheye':
-            out = cv2.fisheye.undistortPoints(src, self.raw.K, D, R=self.R, P=self.K)
+            out = cv2.fisheye.undistortPoints(src, self.raw.K, D, R=R, P=P)
         else:
             # more iterations than OpenCV's default 5: EuRoC's k1 = -0.28 needs them at the
             # image corners
-            out = cv2.undistortPoints(src, self.raw.K, D, R=self.R, P=self.K,
+            out = cv2.undistortPoints(src, self.raw.K, D, R=R, P=P,
                                       criteria=_UNDISTORT_CRITERIA)
         return out.reshape(-1, 2)
 
@@ -110,19 +114,13 @@ class Camera:
         points = np.asarray(points, np.float64).reshape(-1, 2)
         if len(points) == 0:
             return points.copy()
-        K, D = self.raw.K, np.array(self.raw.distortion)
-        src = points.reshape(-1, 1, 2)
-        if self.model == 'fisheye':
-            rays = cv2.fisheye.undistortPoints(src, K, D)
-        else:
-            rays = cv2.undistortPoints(src, K, D if self.model == 'standard' else None,
-                                       criteria=_UNDISTORT_CRITERIA)
-        rays = np.column_stack([rays.reshape(-1, 2), np.ones(len(points))])
+        rays = np.column_stack([self._undistorted(points), np.ones(len(points))])
         turned = rays @ np.asarray(R_prev_cur, float)  # x_cur = R_prev_cur^T x_prev
         ahead = turned[:, 2] > 1e-6
         out = points.copy()
         if not ahead.any():
             return out
+        K, D = self.raw.K, np.array(self.raw.distortion)
         obj = turned[ahead].reshape(-1, 1, 3)
         zero = np.zeros((3, 1))
         if self.model == 'fisheye':
