@@ -19,7 +19,9 @@ Each observation is a projection factor on (X(k), L(n)): a stereo factor (left u
 where the track has a stereo match in that frame, a monocular one otherwise, with a robust
 kernel: with one camera Huber's, so a bad match pulls with bounded force; with a stereo rig
 Tukey's in a lit frame once the window has settled, so a match far off does not pull at all
-(``LandmarkConfig.stereo_tukey_c``, ``tukey_after_keyframes``). A landmark starts at its
+(``LandmarkConfig.stereo_tukey_c``, ``tukey_after_keyframes``). The kernels' sigma is the
+camera's own, calibrated online from the window's reprojection residuals (a robust scale:
+a real camera's matches are worse than the simulator's). A landmark starts at its
 first stereo depth, or, with one camera, once two of its observations see it under enough
 parallax (triangulated from the keyframe poses of then); a weak prior (metres) keeps a point
 that is left with one monocular observation from being undetermined without adding
@@ -53,6 +55,7 @@ A monocular point still drops its old observations and lives on with the rest: m
 a depth from a degree or two of parallax locked into the prior (``leaving``).
 """
 
+import collections
 from dataclasses import dataclass
 
 from brightvo_core.camera import points_from_disparity
@@ -60,32 +63,36 @@ import gtsam
 from gtsam.symbol_shorthand import L, X
 import numpy as np
 
+# residuals (per axis) before the calibrated sigma replaces the nominal one: a few keyframes'
+_CALIBRATION_WARMUP = 500
+
 
 @dataclass(frozen=True)
 class LandmarkConfig:
     """Noise, gating, initialisation and window of the landmarks."""
 
-    # per observation, at full light (scaled by the frame's darkness). On the simulated
-    # drives 0.25 px gave 0.21 m ATE by day, 0.5 px 0.47 m and 1 px 1.1 m (stereo + IMU,
-    # 20 s); the real EuRoC snippet gave 1 mm at 0.25 and at 1 px
+    # per observation, at full light (scaled by the frame's darkness): where the calibration
+    # starts (and stays, with calibration_residuals 0). On the 60 s drives (stereo + IMU,
+    # seeds 1-4) 1 px fixed gave the ATE of 0.25 px (day 0.069 against 0.067 %, night 0.155
+    # against 0.179 %), but a position NEES of 0.6-3.1: the sigma sets the covariance more
+    # than the estimate
     pixel_sigma_px: float = 0.25
     huber_k: float = 1.345        # in sigmas: the usual 95 %-efficiency Huber threshold
     # a stereo rig's observations take Tukey's biweight instead, which gives a match beyond
-    # this many sigmas no weight at all (Huber's keeps pulling with bounded force); 0: Huber.
-    # Redescending is safe there because a stereo point starts at its depth, close to where
-    # it is; one camera's starts from a degree of parallax and would lose the observations
-    # that place it (Tukey 4 took a day drive of seed 3 from 0.52 to 31 m). Session 20, 60 s
-    # drives, stereo + IMU, ATE % of the path, median over seeds 1-4 (and held-out seeds 5-8),
-    # Huber / Tukey 4 / Tukey 5, from the first keyframe: night 0.249 / 0.169 / 0.205 (0.283 /
-    # 0.216 / 0.248), day 0.080 / 0.053 / 0.058 (0.105 / 0.071 / 0.063), dusk 0.118 / 0.096 /
-    # 0.094, rain 0.172 / 0.115 / 0.124; KITTI 01 head 2.00 / 1.94 / 1.95 m; the real EuRoC
-    # snippet 4.0 / 7.3 / 4.2 mm. At night 18 % of the live observations were beyond Huber's
-    # threshold (9 % by day), on EuRoC 26 %: a real camera's matches are worse than 0.25 px,
-    # and 4 sigmas (1 px) cut into them. So 5 until the sigma is calibrated per camera. A
-    # frame darker than the front end's dark level (its sigma inflated: headlights only)
-    # keeps Huber: most of its corners are sensor noise, and Tukey 4 took hybrid stereo at
-    # midnight from 4.69 / 3.76 to 9.43 / 5.11 m (seeds 1, 2)
-    stereo_tukey_c: float = 5.0
+    # this many (calibrated) sigmas no weight at all (Huber's keeps pulling with bounded
+    # force); 0: Huber. Redescending is safe there because a stereo point starts at its depth,
+    # close to where it is; one camera's starts from a degree of parallax and would lose the
+    # observations that place it (Tukey 4 took a day drive of seed 3 from 0.52 to 31 m).
+    # Session 21, 60 s drives, stereo + IMU, ATE % of the path, median / worst over seeds 1-4,
+    # sigma calibrated, Tukey 5 -> 4: day 0.058 / 0.075 -> 0.053 / 0.065 (seeds 5-8 0.070 /
+    # 0.189 -> 0.062 / 0.181), night 0.178 / 0.226 -> 0.164 / 0.234 (0.246 / 0.317 -> 0.227 /
+    # 0.323), dusk 0.092 / 0.174 -> 0.083 / 0.151, rain 0.126 / 0.181 -> 0.105 / 0.190. With
+    # the nominal sigma fixed, Tukey 4 was no better than 5 (day 0.068, night 0.182) and, from
+    # the first keyframe, took the real EuRoC snippet from 4.0 to 7.3 mm: 4 x 0.25 px cut
+    # into a real camera's matches. A frame darker than the front end's dark level (its sigma
+    # inflated: headlights only) keeps Huber: most of its corners are sensor noise, and Tukey
+    # took hybrid stereo at midnight from 4.69 / 3.76 to 9.43 / 5.11 m (seeds 1, 2)
+    stereo_tukey_c: float = 4.0
     # Huber still for this many keyframes after the window starts: the states are unsure
     # then, and a prediction more than 5 sigmas off is their error, not the match's. Starts
     # while driving (`benchmarks/moving_start.py`, stereo, cut 9 s day / 6 s night): Huber
@@ -122,6 +129,19 @@ class LandmarkConfig:
     # 0.72 m, 3.7 / 5.5 / 5.6 | 0.2 / 0.2 / 0.3; 1000: 0.20 / 0.39 / 0.68 m, 3.0 / 3.3 / 2.8 |
     # 0.1 / 0.1 / 0.04. 4 is the least inflation whose position NEES stays below 9
     fold_sigma_scale: float = 4.0
+    # the pixel sigma is calibrated online from the newest keyframe's reprojection residuals
+    # after each update (``LandmarkWindow._calibrate``), over this many (per axis, frames at
+    # full light); 0: fixed at pixel_sigma_px. It settles at 0.25-0.32 px by day in the
+    # simulator, 0.38-0.49 px at night, 0.17-0.27 px on KITTI 01, whether it starts from 0.25
+    # or 1 px. Against the fixed 0.25 px, 60 s drives, ATE % median / worst: one camera
+    # (`tracks`) day 1.38 / 2.56 -> 0.45 / 0.77 (seeds 5-8 0.57 / 0.74 -> 0.40 / 0.91), night
+    # 1.88 / 4.20 -> 1.08 / 1.53 (1.17 / 6.47 -> 0.78 / 1.38), a chaotic front end whose
+    # figures move with any change, but better in 7 of 8 of these
+    calibration_residuals: int = 3000
+    min_calibrated_sigma_px: float = 0.1
+    max_calibrated_sigma_px: float = 2.0
+    # residuals of points with fewer observations say little (their point fits them)
+    calibration_min_observations: int = 3
 
 
 class LandmarkWindow:
@@ -143,10 +163,14 @@ class LandmarkWindow:
                                                       K[1, 2], max(baseline_m, 1e-9))
         self.baseline_m = baseline_m
         self.body_cam = gtsam.Pose3(np.asarray(T_body_cam, float))
-        # (sigma, Tukey or not, mono, stereo): the robust models of the frame being observed
+        # (sigma, darkness, Tukey or not, mono, stereo): the robust models of the frame observed
         self._noise = None
         self.counts = {'landmarks': 0, 'observations': 0, 'gated': 0}
         self._serial = 0  # the next point's key L(n)
+        # |full-light reprojection residuals| (px, per axis) of the newest keyframes: the
+        # camera's pixel noise, calibrated (``pixel_sigma_px``); kept across resets
+        self._residuals = collections.deque(maxlen=max(self.config.calibration_residuals, 1))
+        self.pixel_sigma_px = self.config.pixel_sigma_px
         self.clear()
 
     @property
@@ -154,11 +178,10 @@ class LandmarkWindow:
         """Whether points start from stereo depths (a rectified pair), not triangulation."""
         return self.baseline_m > 0
 
-    def _uses_tukey(self, frame_sigma, settled=True):
+    def _uses_tukey(self, darkness, settled=True):
         """Whether a frame's observations take Tukey: a stereo rig, full light, settled."""
-        c = self.config
-        lit = frame_sigma <= c.pixel_sigma_px  # the frame's darkness did not inflate it
-        return self.stereo and lit and settled and c.stereo_tukey_c > 0
+        lit = darkness <= 1.0  # the frame's darkness did not inflate its sigma
+        return self.stereo and lit and settled and self.config.stereo_tukey_c > 0
 
     def _robust(self, unit, tukey):
         kernel = (gtsam.noiseModel.mEstimator.Tukey.Create(self.config.stereo_tukey_c) if tukey
@@ -179,6 +202,7 @@ class LandmarkWindow:
         self._observed = set()
         self._ended = set()   # track ids gated out: never used again
         self._keyframes = 0   # keyframes observed since the window started (Tukey after some)
+        self._newest = None   # (keyframe, [(track id, u, v)]) of its observations at full light
 
     def __len__(self):
         """Return the number of live points."""
@@ -204,13 +228,14 @@ class LandmarkWindow:
             oldest = int(tracked.ids.min())  # ids only grow: an older one never comes back
             self._ended = {i for i in self._ended if i >= oldest}
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
-        sigma = self.config.pixel_sigma_px * tracked.darkness
-        tukey = self._uses_tukey(sigma, self._keyframes > self.config.tukey_after_keyframes)
-        if self._noise is None or self._noise[:2] != (sigma, tukey):  # one pair a frame
-            self._noise = (sigma, tukey, *(self._robust(
+        sigma = self.pixel_sigma_px * tracked.darkness
+        settled = self._keyframes > self.config.tukey_after_keyframes
+        tukey = self._uses_tukey(tracked.darkness, settled)
+        if self._noise is None or self._noise[:3] != (sigma, tracked.darkness, tukey):
+            self._noise = (sigma, tracked.darkness, tukey, *(self._robust(
                 gtsam.noiseModel.Isotropic.Sigma(dim, sigma), tukey) for dim in (2, 3)))
         factors, values, seen = [], gtsam.Values(), []
-        new = []
+        new, lit = [], []
         ids = tracked.ids.tolist()
         # gating and stereo depths per frame in numpy, not per point through GTSAM: this
         # method was 4 of the smoother stage's 19 ms of CPU (median, session 17), now 2
@@ -230,6 +255,7 @@ class LandmarkWindow:
                 right_u = float(tracked.right_x[i]) if matched[i] else None
                 factors.append(self._factor(index, track_id, u, v, right_u))
                 seen.append(self._stamp(track_id, index))
+                lit.append((track_id, u, v))
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
         for track_id, u, v, right_u, depth in new[:max(0, self.config.max_points - len(seen))]:
@@ -237,6 +263,8 @@ class LandmarkWindow:
                 seen.append(self._stamp(track_id, index))
         self.counts['landmarks'] = len(self._points)
         self.counts['observations'] = len(factors)
+        if tracked.darkness <= 1.0:
+            self._newest = (index, lit)
         return factors, values, seen
 
     def _stamp(self, track_id, index):
@@ -276,13 +304,13 @@ class LandmarkWindow:
         return True
 
     def _factor(self, index, track_id, u, v, right_u):
-        measurement = (u, v, right_u, self._noise[0])
+        measurement = (u, v, right_u, *self._noise[:2])  # ..., sigma, darkness
         self._placed.append((track_id, index, measurement))
-        return self._projection(index, self._keys[track_id], measurement, self._noise[2:])
+        return self._projection(index, self._keys[track_id], measurement, self._noise[3:])
 
     def _projection(self, index, key, measurement, models):
         """Return one observation's factor; ``models``: the (mono, stereo) noise to use."""
-        u, v, right_u, _ = measurement
+        u, v, right_u = measurement[:3]
         if right_u is None:
             return gtsam.GenericProjectionFactorCal3_S2(
                 np.array([u, v]), models[0], X(index), key, self.calibration, False, False,
@@ -308,7 +336,7 @@ class LandmarkWindow:
             model = models.get((sigma, dim))
             if model is None:
                 model = models[sigma, dim] = self._robust(
-                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma), self._uses_tukey(measurement[3]))
+                    gtsam.noiseModel.Isotropic.Sigma(dim, sigma), self._uses_tukey(measurement[4]))
             folded.append(self._projection(index, key, measurement, (model, model)))
         return folded
 
@@ -443,7 +471,41 @@ class LandmarkWindow:
         del self._first[track_id], self._points[track_id], self._keys[track_id]
 
     def refresh(self, estimate):
-        """Take the points' positions from the smoother's solution (for gating and starts)."""
+        """
+        Take the points' positions from the smoother's solution (for gating and starts).
+
+        Then calibrate the pixel sigma from the newest keyframe's residuals in that solution.
+        """
         for track_id, key in self._keys.items():
             if estimate.exists(key):
                 self._points[track_id] = estimate.atPoint3(key)
+        if self._newest is not None and self.config.calibration_residuals > 0:
+            self._calibrate(estimate, *self._newest)
+        self._newest = None
+
+    def _calibrate(self, estimate, index, observations):
+        """
+        Add keyframe ``index``'s residuals (px) and set the pixel sigma from all kept.
+
+        Robust scale (1.4826 x the median absolute residual), so that the far matches the
+        kernels are for do not inflate it. A residual of a point with n observations is
+        scaled by sqrt(n / (n - 1)): the point moved to fit it, by about 1/n of it.
+        """
+        c = self.config
+        rows = [(t, u, v) for t, u, v in observations
+                if t in self._points
+                and len(self._slots.get(t, ())) >= c.calibration_min_observations]
+        if not rows or not estimate.exists(X(index)):
+            return
+        T = estimate.atPose3(X(index)).compose(self.body_cam).matrix()
+        p_cam = (np.array([self._points[t] for t, _, _ in rows]) - T[:3, 3]) @ T[:3, :3]
+        n = np.array([len(self._slots[t]) for t, _, _ in rows], float)
+        ahead = p_cam[:, 2] > 0
+        uv = (p_cam[ahead] / p_cam[ahead, 2:]) @ self.K.T
+        measured = np.array([(u, v) for _, u, v in rows])[ahead]
+        residual = (uv[:, :2] - measured) * np.sqrt(n[ahead] / (n[ahead] - 1))[:, None]
+        self._residuals.extend(np.abs(residual).ravel().tolist())
+        if len(self._residuals) >= min(_CALIBRATION_WARMUP, self._residuals.maxlen):
+            scale = 1.4826 * float(np.median(self._residuals))
+            self.pixel_sigma_px = float(np.clip(scale, c.min_calibrated_sigma_px,
+                                                c.max_calibrated_sigma_px))

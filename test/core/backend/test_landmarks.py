@@ -121,7 +121,7 @@ def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
                          [(1.0, 0, True), (2.0, 0, False), (1.0, 15, False)])
 def test_a_lit_stereo_frame_gives_a_far_match_no_pull(darkness, settle_keyframes, redescends):
     """
-    Tukey in a lit stereo frame of a settled window: a match beyond 5 sigmas adds no error.
+    Tukey in a lit stereo frame of a settled window: a match beyond 4 sigmas adds no error.
 
     Huber's error goes on growing in a dark frame and in a window that has just started.
     """
@@ -141,6 +141,40 @@ def test_a_lit_stereo_frame_gives_a_far_match_no_pull(darkness, settle_keyframes
         assert far == pytest.approx(near)
     else:
         assert far > 1.1 * near
+
+
+@pytest.mark.parametrize('noise_px', [0.6, 0.15])
+def test_the_pixel_sigma_is_calibrated_to_the_cameras_noise(noise_px):
+    """
+    From the nominal 0.25 px the window's sigma moves to the observations' noise.
+
+    Each keyframe's residuals against the solution (here the truth) enter after its update.
+    """
+    rng = np.random.default_rng(3)
+    truth = np.column_stack([rng.uniform(-4, 4, 60), rng.uniform(-2, 2, 60),
+                             rng.uniform(8, 20, 60)])
+    windows = [LandmarkWindow(K, np.eye(4), baseline_m=0.5, config=config)
+               for config in (LandmarkConfig(), LandmarkConfig(calibration_residuals=0))]
+    for window in windows:
+        keys = None
+        for k in range(12):
+            T = np.eye(4)
+            T[2, 3] = 0.1 * k  # forward
+            p_cam = truth - T[:3, 3]
+            uv = p_cam @ K.T
+            left = uv[:, :2] / uv[:, 2:] + rng.normal(0, noise_px, (60, 2))
+            right = left[:, 0] - 400 * 0.5 / p_cam[:, 2] + rng.normal(0, noise_px, 60)
+            factors, _, stamps = window.observe(k, frame(k, range(60), left, right), T)
+            window.placed(list(range(len(factors))))
+            keys = keys or [key for key, _ in stamps]  # the first frame starts every point
+            estimate = gtsam.Values()
+            estimate.insert(X(k), gtsam.Pose3(T))
+            for key, point in zip(keys, truth, strict=True):
+                estimate.insert(key, point)
+            window.refresh(estimate)
+    calibrated, fixed = windows
+    assert 0.95 * noise_px < calibrated.pixel_sigma_px < 1.2 * noise_px
+    assert fixed.pixel_sigma_px == 0.25
 
 
 def test_one_camera_waits_for_parallax_then_uses_every_observation():
