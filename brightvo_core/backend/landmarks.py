@@ -55,7 +55,6 @@ A monocular point still drops its old observations and lives on with the rest: m
 a depth from a degree or two of parallax locked into the prior (``leaving``).
 """
 
-import collections
 from dataclasses import dataclass
 
 from brightvo_core.camera import points_from_disparity
@@ -167,9 +166,10 @@ class LandmarkWindow:
         self._noise = None
         self.counts = {'landmarks': 0, 'observations': 0, 'gated': 0}
         self._serial = 0  # the next point's key L(n)
-        # |full-light reprojection residuals| (px, per axis) of the newest keyframes: the
-        # camera's pixel noise, calibrated (``pixel_sigma_px``); kept across resets
-        self._residuals = collections.deque(maxlen=max(self.config.calibration_residuals, 1))
+        # the last |full-light reprojection residuals| (px, per axis), a ring: the camera's
+        # pixel noise, calibrated (``pixel_sigma_px``); kept across resets
+        self._residuals = np.empty(max(self.config.calibration_residuals, 1))
+        self._written = 0  # residuals written in all (the ring's next slot: this modulo its size)
         self.pixel_sigma_px = self.config.pixel_sigma_px
         self.clear()
 
@@ -504,8 +504,12 @@ class LandmarkWindow:
         uv = (p_cam[ahead] / p_cam[ahead, 2:]) @ self.K.T
         measured = np.array([(u, v) for _, u, v in rows])[ahead]
         residual = (uv[:, :2] - measured) * np.sqrt(n[ahead] / (n[ahead] - 1))[:, None]
-        self._residuals.extend(np.abs(residual).ravel().tolist())
-        if len(self._residuals) >= min(_CALIBRATION_WARMUP, self._residuals.maxlen):
-            scale = 1.4826 * float(np.median(self._residuals))
+        new = np.abs(residual).ravel()[-len(self._residuals):]
+        slots = (self._written + np.arange(len(new))) % len(self._residuals)
+        self._residuals[slots] = new
+        self._written += len(new)
+        kept = self._residuals[:min(self._written, len(self._residuals))]
+        if len(kept) >= min(_CALIBRATION_WARMUP, len(self._residuals)):
+            scale = 1.4826 * float(np.median(kept))
             self.pixel_sigma_px = float(np.clip(scale, c.min_calibrated_sigma_px,
                                                 c.max_calibrated_sigma_px))
