@@ -258,7 +258,11 @@ class LandmarkWindow:
                 lit.append((track_id, u, v))
         # the points seen now, not all in the window, count against the cap: on KITTI's highway
         # tracks end within frames, and points of ended tracks would starve the new ones
-        for track_id, u, v, right_u, depth in new[:max(0, self.config.max_points - len(seen))]:
+        chosen = new[:max(0, self.config.max_points - len(seen))]
+        apart = self._wait_for_parallax([c for c in chosen if c[4] is None], index, T_world_cam)
+        for track_id, u, v, right_u, depth in chosen:
+            if depth is None and track_id not in apart:
+                continue  # waits on, for parallax
             if self._start(track_id, index, u, v, right_u, depth, T_world_cam, values, factors):
                 seen.append(self._stamp(track_id, index))
         self.counts['landmarks'] = len(self._points)
@@ -275,15 +279,27 @@ class LandmarkWindow:
         """
         Create the track's point if its depth is known now; return whether it was.
 
-        ``point``: its world position from a stereo depth (``right_u``), or None.
+        ``point``: its world position from a stereo depth (``right_u``), or None: then
+        triangulated from its observations waiting in ``_pending``.
         """
-        if point is None:
-            pending = self._pending.setdefault(track_id, [])
-            pending.append((index, u, v, T_world_cam))
-            point = self._triangulate(pending)
+        if point is None:  # its rays are far enough apart (``_wait_for_parallax``)
+            pending = self._pending[track_id]
+            try:
+                point = self._triangulate(pending)
+            except RuntimeError:  # the rays meet behind the cameras, or hardly meet
+                # with a stereo rig such a track (no usable disparity) ends: on a 1000 s
+                # drive's sparse stretch, tracks that failed on every keyframe made 12,100
+                # raises in 720 keyframes, 8.4 -> 4.9 ms of the smoother stage (median), and
+                # ending them left the 60 s drives as they were (night 0.164 -> 0.168 %).
+                # One camera's waits on: its early poses are unsure, and ending took its
+                # worst day drive from 0.91 to 3.6 %
+                if self.stereo:
+                    del self._pending[track_id]
+                    self._ended.add(track_id)
+                return False
             if point is None:
                 return False
-            observations = [(k, pu, pv, None) for k, pu, pv, _ in pending]
+            observations = [(k, pu, pv, None) for k, pu, pv, _, _ in pending]
             del self._pending[track_id]
         else:
             observations = [(index, u, v, right_u)]
@@ -364,20 +380,35 @@ class LandmarkWindow:
                 depths[row] = point
         return depths
 
+    def _wait_for_parallax(self, waiting, index, T_world_cam):
+        """
+        Note each waiting track's observation; return the ids whose rays are now far apart.
+
+        ``waiting``: (track id, u, v, ...) of tracks without a depth. The first and newest
+        observation's rays are compared for all tracks at once: one at a time, this was half
+        the smoother stage on a drive's sparse stretch (a stereo rig's far tracks without a
+        usable disparity: 4 of 8 ms a keyframe, median).
+        """
+        if not waiting:
+            return set()
+        uv1 = np.array([(u, v, 1.0) for _, u, v, *_ in waiting])
+        rays = uv1 @ self._K_inv.T @ T_world_cam.rotation().matrix().T
+        first = []
+        for (track_id, u, v, *_), ray in zip(waiting, rays, strict=True):
+            pending = self._pending.setdefault(track_id, [])
+            pending.append((index, u, v, T_world_cam, ray))
+            first.append(pending[0][4])
+        first = np.array(first)
+        cos = np.sum(first * rays, 1) / (np.linalg.norm(first, axis=1)
+                                         * np.linalg.norm(rays, axis=1))
+        apart = np.arccos(np.clip(cos, -1.0, 1.0)) >= self.config.min_parallax_rad
+        return {w[0] for w, ok in zip(waiting, apart.tolist(), strict=True) if ok}
+
     def _triangulate(self, pending):
-        """Triangulate the first and newest observation when their rays are far enough apart."""
-        (_, u0, v0, pose0), (_, u1, v1, pose1) = pending[0], pending[-1]
-        ray0 = pose0.rotation().matrix() @ (self._K_inv @ np.array([u0, v0, 1.0]))
-        ray1 = pose1.rotation().matrix() @ (self._K_inv @ np.array([u1, v1, 1.0]))
-        cos = ray0 @ ray1 / (np.linalg.norm(ray0) * np.linalg.norm(ray1))
-        if np.arccos(np.clip(cos, -1.0, 1.0)) < self.config.min_parallax_rad:
-            return None
-        try:
-            point = gtsam.triangulatePoint3([pose0, pose1], self.calibration,
-                                            [np.array([u0, v0]), np.array([u1, v1])],
-                                            1e-9, True)
-        except RuntimeError:  # cheirality or a degenerate pair
-            return None
+        """Triangulate the first and newest observation (rays far enough apart), or None."""
+        (_, u0, v0, pose0, _), (_, u1, v1, pose1, _) = pending[0], pending[-1]
+        point = gtsam.triangulatePoint3([pose0, pose1], self.calibration,
+                                        [np.array([u0, v0]), np.array([u1, v1])], 1e-9, True)
         for pose in (pose0, pose1):
             depth = pose.transformTo(point)[2]
             if not 0 < depth < self.config.max_distance_m:

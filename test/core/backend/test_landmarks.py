@@ -196,6 +196,26 @@ def test_one_camera_waits_for_parallax_then_uses_every_observation():
     np.testing.assert_allclose(values.atPoint3(keys[0][0]), point, atol=1e-6)
 
 
+def test_a_stereo_rigs_track_whose_rays_meet_behind_the_cameras_ends():
+    """
+    A track without a usable disparity waits for parallax; rays that diverge end it.
+
+    Retried on every keyframe, such tracks were half the smoother stage on a sparse stretch.
+    One camera's track waits on instead: its early poses may be what is wrong.
+    """
+    moved = np.eye(4)
+    moved[0, 3] = 1.0
+    for baseline_m, ends in ((0.5, True), (0.0, False)):
+        window = LandmarkWindow(K, np.eye(4), baseline_m=baseline_m)
+        window.observe(0, frame(0, [5], [[320.0, 240.0]]), np.eye(4))  # straight ahead
+        # from 1 m to the right it is seen further right still: the rays (6 deg apart) diverge
+        factors, _, _ = window.observe(1, frame(1, [5], [[360.0, 240.0]]), moved)
+        assert factors == []
+        # then it is seen where a point 10 m ahead would be: one camera triangulates it
+        _, _, stamps = window.observe(2, frame(2, [5], [[280.0, 240.0]]), moved)
+        assert len(stamps) == (0 if ends else 1)
+
+
 def test_a_stereo_point_retires_folded_in_and_leaves_with_its_first_keyframe():
     window = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
     factors, _, stamps = window.observe(0, frame(0, [1, 2], [[320.0, 240.0], [100.0, 200.0]],
