@@ -385,9 +385,9 @@ class LandmarkWindow:
         Note each waiting track's observation; return the ids whose rays are now far apart.
 
         ``waiting``: (track id, u, v, ...) of tracks without a depth. The first and newest
-        observation's rays are compared for all tracks at once: one at a time, this was half
-        the smoother stage on a drive's sparse stretch (a stereo rig's far tracks without a
-        usable disparity: 4 of 8 ms a keyframe, median).
+        observation's rays are compared for all tracks at once: on a drive's sparse stretch
+        (a stereo rig's far tracks without a usable disparity) the check one track at a time
+        was 2 of the smoother stage's 8.4 ms a keyframe (median).
         """
         if not waiting:
             return set()
