@@ -117,6 +117,12 @@ class SlidingWindowSmoother:
         params.setFactorization(self.backend.factorization)
         params.setRelinearizeThreshold(self._relinearisation_thresholds())
         params.relinearizeSkip = 1
+        # new factors take the slots of removed ones: otherwise every factor ever added keeps
+        # a slot, and the update's cost grew with them until a reset (1000 s drive: ISAM2
+        # update median 4.9 -> 8.3 ms as the slots grew from 14k to 144k, with ~500 live
+        # factors throughout). With the slots reused the smoother stage's p99 over that drive
+        # went from 21.3 to 12.9 ms, its median from 9.9 to 6.8 ms
+        params.findUnusedFactorSlots = True
         return gtsam.IncrementalFixedLagSmoother(self.backend.lag_s, params)
 
     def _relinearisation_thresholds(self):

@@ -38,20 +38,29 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
 K = np.array([[400.0, 0.0, 320.0], [0.0, 400.0, 240.0], [0.0, 0.0, 1.0]])
+SLOTS = {}  # (bag, front end, mono) -> [(factor slots, live factors)] per keyframe
 
 
 @functools.cache
 def odometry_ate(bag, frontend, mono=False):
-    """Run a sample bag: (odometry ATE, states, counters, front end, keyframe stamps)."""
+    """
+    Run a sample bag: (odometry ATE, states, counters, front end, keyframe stamps).
+
+    Each keyframe's stamp comes with the smoother's factor slots after it (``SLOTS``).
+    """
     path = ROOT / 'bags' / bag
     config = runner.bag_extrinsics(path, load_config(ROOT / 'config' / 'sim.yaml'))
     made = runner.make_frontend(frontend, path, config, mono=mono)
     keyframe_ns = []
+    slots = SLOTS.setdefault((bag, frontend, mono), [])
     add = SlidingWindowSmoother.add_keyframe
 
     def recorded(self, t_ns, *args, **kwargs):
         keyframe_ns.append(t_ns)
-        return add(self, t_ns, *args, **kwargs)
+        recovered = add(self, t_ns, *args, **kwargs)
+        factors = self._smoother.getFactors()
+        slots.append((factors.size(), sum(factors.exists(i) for i in range(factors.size()))))
+        return recovered
 
     with mock.patch.object(SlidingWindowSmoother, 'add_keyframe', recorded):
         result = runner.run_pass(path, config, made)
@@ -78,6 +87,10 @@ def test_the_window_stays_bounded():
     # one second of keyframes (10 at most at 10 Hz), up to 60 points seen in each: a few
     # hundred at most
     assert 0 < len(frontend.window) < 1500
+    # nor do the smoother's factor slots: new factors take removed ones' (each kept a slot
+    # before, 11,176 on this 20 s bag against 602 live, and the update's cost grew with them)
+    slots, live = np.array(SLOTS['sim_day.mcap', 'tracks', False]).T
+    assert len(slots) > 50 and slots.max() < 2 * live.max(), (slots.max(), live.max())
 
 
 def frame(index, ids, points, right_x=None, age=5):
