@@ -425,12 +425,7 @@ class LandmarkWindow:
         consistent = np.zeros(len(ids), bool)
         if not rows:
             return consistent
-        world = np.array([self._points[ids[i]] for i in rows])
-        T = T_world_cam.matrix()
-        p_cam = (world - T[:3, 3]) @ T[:3, :3]  # R^T (p - t), row by row
-        ahead = p_cam[:, 2] > 0
-        z = np.where(ahead, p_cam[:, 2], 1.0)
-        uv = np.stack([p_cam[:, 0] / z, p_cam[:, 1] / z, np.ones(len(z))], 1) @ self.K.T
+        uv, ahead = self._project(np.array([self._points[ids[i]] for i in rows]), T_world_cam)
         miss = np.hypot(uv[:, 0] - points[rows, 0], uv[:, 1] - points[rows, 1])
         ok = ahead & (miss <= self.config.gate_px * sigma)
         consistent[rows] = ok
@@ -438,6 +433,15 @@ class LandmarkWindow:
             self._ended.add(ids[i])
         self.counts['gated'] += int((~ok).sum())
         return consistent
+
+    def _project(self, world, T_world_cam):
+        """Return the pixels (N, 2) of world points (N, 3) and which of them lie ahead."""
+        T = T_world_cam.matrix()
+        p_cam = (world - T[:3, 3]) @ T[:3, :3]  # R^T (p - t), row by row
+        ahead = p_cam[:, 2] > 0
+        z = np.where(ahead, p_cam[:, 2], 1.0)
+        uv = np.stack([p_cam[:, 0] / z, p_cam[:, 1] / z, np.ones(len(z))], 1) @ self.K.T
+        return uv[:, :2], ahead
 
     def placed(self, slots):
         """Remember the smoother slots of the factors handed out last (in their order)."""
@@ -523,18 +527,16 @@ class LandmarkWindow:
         scaled by sqrt(n / (n - 1)): the point moved to fit it, by about 1/n of it.
         """
         c = self.config
-        rows = [(t, u, v) for t, u, v in observations
-                if t in self._points
-                and len(self._slots.get(t, ())) >= c.calibration_min_observations]
+        rows = [(self._points[t], u, v, len(self._slots.get(t, ()))) for t, u, v in observations
+                if t in self._points]
+        rows = [row for row in rows if row[3] >= c.calibration_min_observations]
         if not rows or not estimate.exists(X(index)):
             return
-        T = estimate.atPose3(X(index)).compose(self.body_cam).matrix()
-        p_cam = (np.array([self._points[t] for t, _, _ in rows]) - T[:3, 3]) @ T[:3, :3]
-        n = np.array([len(self._slots[t]) for t, _, _ in rows], float)
-        ahead = p_cam[:, 2] > 0
-        uv = (p_cam[ahead] / p_cam[ahead, 2:]) @ self.K.T
-        measured = np.array([(u, v) for _, u, v in rows])[ahead]
-        residual = (uv[:, :2] - measured) * np.sqrt(n[ahead] / (n[ahead] - 1))[:, None]
+        uv, ahead = self._project(np.array([row[0] for row in rows]),
+                                  estimate.atPose3(X(index)).compose(self.body_cam))
+        measured = np.array([row[1:3] for row in rows])
+        n = np.array([row[3] for row in rows], float)[ahead, None]
+        residual = (uv[ahead] - measured[ahead]) * np.sqrt(n / (n - 1))
         new = np.abs(residual).ravel()[-len(self._residuals):]
         slots = (self._written + np.arange(len(new))) % len(self._residuals)
         self._residuals[slots] = new
