@@ -34,7 +34,6 @@ from brightvo_core.camera import Camera
 import cv2
 import numpy as np
 
-_LK_WINDOW = (21, 21)
 _LK_LEVELS = 3
 _STEREO_WINDOW = (21, 11)  # rectified: a match lies on the same row
 _MIN_RANSAC_POINTS = 15
@@ -70,6 +69,17 @@ class TrackerConfig:
     noise_floor: float = 0.0
     # start KLT where the gyro's turn since the last frame moves each track (``_guess``)
     gyro_guess: bool = True
+    # KLT's window (px, square). A wider one lags behind looming texture: it takes in the
+    # patch's surroundings, nearer or farther, that move otherwise than the corner. Against
+    # the simulator's true geometry (`benchmarks/track_accuracy.py`, a day drive at 9.5 m/s,
+    # tracks 8-16 frames old) the median error along the ray from the image centre was
+    # -1.42 px at 31, -0.46 px at 21 and 0.00 px at 15: the lag shrinks the flow, and one
+    # camera read it as a slower car (scale 0.72-0.77 while cruising). Session 22, 60 s drives,
+    # stereo + IMU, 21 -> 15: ATE % median / worst over seeds 1-8 day 0.061 / 0.170 -> 0.054 /
+    # 0.113, night 0.177 / 0.322 -> 0.170 / 0.302; dusk 0.081 / 0.151 -> 0.111 / 0.119 and
+    # rain 0.108 / 0.172 -> 0.102 / 0.143 (seeds 1-4); real KITTI 01 head 1.95 -> 1.70 m,
+    # EuRoC 3.8 -> 3.8 mm; one camera's tracks day 0.59 / 3.39 -> 0.46 / 2.06
+    lk_window_px: int = 15
 
 
 def darkness(image, dark_level):
@@ -205,10 +215,10 @@ class FeatureTracker:
         return self.camera.rotated(points.reshape(-1, 2), R_prev_cur).astype(
             np.float32).reshape(-1, 1, 2)
 
-    @staticmethod
-    def _klt(image_a, image_b, points, guess):
+    def _klt(self, image_a, image_b, points, guess):
         flags = 0 if guess is None else cv2.OPTFLOW_USE_INITIAL_FLOW
-        return cv2.calcOpticalFlowPyrLK(image_a, image_b, points, guess, winSize=_LK_WINDOW,
+        window = (self.config.lk_window_px,) * 2
+        return cv2.calcOpticalFlowPyrLK(image_a, image_b, points, guess, winSize=window,
                                         maxLevel=_LK_LEVELS, flags=flags)
 
     def _epipolar_inliers(self, p0, p1, good, counts):

@@ -281,3 +281,37 @@ def test_the_pipeline_hands_the_tracks_the_gyros_turn_of_the_camera():
         angles.append(rotation_angle_rad(true))
     assert len(turns) >= result.counters['frames'] - 2
     assert max(errors) < 0.002 and max(angles) > 0.04, (max(errors), max(angles))
+
+
+def test_tracks_do_not_lag_behind_looming_texture_at_speed():
+    """
+    Against the simulator's true geometry, a day drive at 9.5 m/s (seed 8, frames 160-199).
+
+    A wide KLT window takes in the corner's surroundings, which loom otherwise, and its tracks
+    lag towards the image centre (measured: median radial error of tracks 2-15 frames old
+    -0.95 px with a 31 px window, -0.41 px with 21, -0.20 px with the default 15): a flow
+    too short, which one camera read as a slower car. TrackerConfig.lk_window_px says more.
+    """
+    import dataclasses
+
+    from brightvo_core.camera import Camera
+    from brightvo_core.datasets.simulator.render import PIXEL_CENTRE
+    from brightvo_core.datasets.simulator.sequence import frames_with_depth, SimulationSpec
+    from brightvo_core.evaluation.track_accuracy import track_errors
+
+    spec = SimulationSpec('day', 60.0, 8, 0.5)
+    frames = list(frames_with_depth(spec, 160, 40))
+
+    def lag(window):
+        config = dataclasses.replace(TrackerConfig(), lk_window_px=window)
+        errors = track_errors(FeatureTracker(Camera(spec.intrinsics), config=config), frames,
+                              spec.intrinsics.K, PIXEL_CENTRE)
+        aged = (errors.ages >= 2) & (errors.ages < 16)
+        assert aged.sum() > 500
+        return (float(np.median(errors.radial_px[aged])),
+                float(np.median(np.linalg.norm(errors.offsets_px[aged], axis=1))))
+
+    (default, default_error), (wide, wide_error) = lag(TrackerConfig().lk_window_px), lag(31)
+    assert default > -0.3, default
+    assert wide < -0.6, wide  # the check sees a lag where there is one
+    assert default_error < wide_error, (default_error, wide_error)

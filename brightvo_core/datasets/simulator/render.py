@@ -29,6 +29,9 @@ from brightvo_core.datasets.simulator.world import GROUND_RES_M
 import cv2
 import numpy as np
 
+# where a pixel's ray is cast, from its corner: pixel (c, r) looks through (c + 0.5, r + 0.5)
+# of the camera matrix, where OpenCV (and so the tracker) puts pixel c's centre at c
+PIXEL_CENTRE = 0.5
 _AZIMUTH_BINS = 2048  # 0.04 deg per bin at KITTI's field of view: half a pixel
 _FAR_M = 400.0
 _LAMP_RANGE_M = 70.0
@@ -90,10 +93,10 @@ class Renderer:
         # camera rays (optical: z forward, x right, y down; z = 1) are separable: x depends on
         # the column only, y on the row only, so a world ray is a sum of a row and a column
         # term (``_world_rays``), and |ray| does not change with the camera's rotation
-        self._ray_x = ((np.arange(self.width) + 0.5 - intrinsics.cx) / intrinsics.fx).astype(
-            np.float32)
-        self._ray_y = ((np.arange(self.height) + 0.5 - intrinsics.cy) / intrinsics.fy).astype(
-            np.float32)
+        self._ray_x = ((np.arange(self.width) + PIXEL_CENTRE - intrinsics.cx)
+                       / intrinsics.fx).astype(np.float32)
+        self._ray_y = ((np.arange(self.height) + PIXEL_CENTRE - intrinsics.cy)
+                       / intrinsics.fy).astype(np.float32)
         self._ray_norm2 = self._ray_y[:, None] ** 2 + self._ray_x[None, :] ** 2 + 1.0
         self._ray_norm = np.sqrt(self._ray_norm2)
         self._K = intrinsics.K

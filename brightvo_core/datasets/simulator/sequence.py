@@ -162,8 +162,7 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
                           initial_accel_bias_m_s2=(0.03, -0.02, 0.04))
     stamped = _imu_clock(imu, spec)
     intrinsics = spec.intrinsics
-    renderer = Renderer(build_world(motion, spec.seed), intrinsics,
-                        CONDITIONS[spec.condition], seed=spec.seed + 2)
+    renderer = _renderer(spec, motion)
     frame_dt_ns = round(1e9 / spec.camera_hz)
     n_frames = int(spec.duration_s * 1e9 // frame_dt_ns)
     with atomic_output(out_dir) as tmp:
@@ -192,6 +191,35 @@ def simulate(spec, out_dir, progress=None, overwrite=False):
                    'width': intrinsics.width, 'height': intrinsics.height, **stats}
         (tmp / 'simulation.json').write_text(json.dumps(summary, indent=2) + '\n')
     return summary
+
+
+def _renderer(spec, motion):
+    return Renderer(build_world(motion, spec.seed), spec.intrinsics, CONDITIONS[spec.condition],
+                    seed=spec.seed + 2)
+
+
+def frames_with_depth(spec, first=0, count=1):
+    """
+    Yield ``count`` left frames of ``spec``'s drive from frame ``first``, with their truth.
+
+    As (ImageFrame, true depth (H, W) in m, 0 where sky; T_world_cam): the images are those
+    ``simulate`` writes for the same spec. For measuring a tracker against the true geometry
+    (brightvo_core.evaluation.track_accuracy); the renderer casts pixel (c, r) through
+    (c + 0.5, r + 0.5), its ``PIXEL_CENTRE``.
+    """
+    spec.validate()
+    motion = car_drive(spec.duration_s, seed=spec.seed)
+    renderer = _renderer(spec, motion)
+    frame_dt_ns = round(1e9 / spec.camera_hz)
+    for i in range(first, first + count):
+        t_ns = START_NS + i * frame_dt_ns
+        truth = motion.sample([(t_ns - START_NS) / 1e9])
+        T_world_body = truth.T_world_body[0]
+        T_world_cam = T_world_body @ T_BODY_CAM
+        image, depth = renderer.render_with_depth(
+            T_world_cam, T_world_body, float(np.linalg.norm(truth.velocity_world_m_s[0])),
+            (i, 0))
+        yield ImageFrame(t_ns, image, 'mono8', spec.intrinsics.frame_id), depth, T_world_cam
 
 
 def _imu_clock(imu, spec):
