@@ -398,6 +398,8 @@ class VioPipeline:
             self.reset(str(err).splitlines()[0])
             return None
         self.timings.record('smoother', start)
+        if self.smoother.rejected_directions:  # the smoother's, kept across resets
+            self.counters['two-view directions rejected'] = self.smoother.rejected_directions
         self.imu.discard_before(frame.t_ns)
         state = self.smoother.estimate(self._status(frame, segment, relative, recovered))
         problem = self.smoother.health_problem(state)

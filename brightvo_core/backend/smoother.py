@@ -48,6 +48,7 @@ _UNKNOWN_VARIANCE = 1e6
 _MIN_DIRECTION_LENGTH_M = 0.5
 _DIRECTION_FLOOR_M = 0.01
 _RECOVERY_INFLATION = 10.0
+_DIRECTION_GATE_SIGMAS = 3.0  # a direction-only motion this far from the prediction is left out
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,7 @@ class SlidingWindowSmoother:
         # (estimate and covariances)
         self.timings = timings if timings is not None else StageTimings()
         self.recoveries = 0
+        self.rejected_directions = 0  # direction-only motions that disagreed with the IMU
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
         self._landmarks_carried = False  # the newest keyframe's landmarks were its measurement
@@ -171,6 +173,30 @@ class SlidingWindowSmoother:
         T_body = T_bc @ relative_pose.T_cprev_ccur @ invert_transform(T_bc)
         Ad = self._cam_to_body_adjoint
         return T_body, Ad @ relative_pose.covariance_rot_trans @ Ad.T
+
+    def _direction_agrees(self, relative_pose, T_predicted):
+        """
+        Whether a direction-only motion points where the IMU's prediction goes (3 sigmas).
+
+        The sigmas are the direction's own and the prediction's (the last keyframe's velocity
+        uncertainty over the step). In a turn with few tracks the two-view direction can be
+        tens of degrees off at a sigma of one (one camera, day drive of seed 2 at 51-54 s:
+        35-136 deg), and held across its direction it pulled the step's length to nothing:
+        the speed fell from 8 to 1.3 m/s in half a second and stayed wrong.
+        """
+        T_bc = self.T_body_cam
+        u = T_bc[:3, :3] @ relative_pose.T_cprev_ccur[:3, 3]
+        step = T_predicted[:3, 3] - (T_bc[:3, 3] - T_predicted[:3, :3] @ T_bc[:3, 3])
+        length = float(np.linalg.norm(step))
+        if length < 1e-6 or np.linalg.norm(u) < 1e-12:
+            return True
+        cos = float(u @ step) / (float(np.linalg.norm(u)) * length)
+        angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+        direction_var = float(np.mean(np.diag(relative_pose.covariance_rot_trans)[3:]))
+        dt_s = (relative_pose.t_cur_ns - relative_pose.t_prev_ns) * 1e-9
+        velocity_var = float(np.trace(self._velocity_cov))
+        predicted_var = velocity_var * dt_s ** 2 / max(length, _MIN_DIRECTION_LENGTH_M) ** 2
+        return angle <= _DIRECTION_GATE_SIGMAS * np.sqrt(direction_var + predicted_var)
 
     def direction_only_motion(self, relative_pose, T_predicted):
         """
@@ -312,6 +338,9 @@ class SlidingWindowSmoother:
             T_body, cov_body = self.body_motion(relative_pose)
         else:
             T_predicted = invert_transform(self._last.nav.pose().matrix()) @ predicted.matrix()
+            if not self._direction_agrees(relative_pose, T_predicted):
+                self.rejected_directions += 1
+                return None
             T_body, cov_body = self.direction_only_motion(relative_pose, T_predicted)
         factor = gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
                                           noise.pose_from_covariance(cov_body,

@@ -371,3 +371,58 @@ def test_gnss_bounds_the_drift(config):
     assert pipeline.gnss.counters['gnss factors'] > 300
     assert with_gnss['ate_rmse_m'] < 0.5 * without['ate_rmse_m'], (with_gnss, without)
     assert with_gnss['ate_rmse_m'] < 1.0
+
+
+class DirectionOnlyFrontend(NoisyTruthFrontend):
+    """One camera's two-view motion: the true turn and direction, some directions far off."""
+
+    metric = False
+
+    def __init__(self, *args, spoiled=(), **kwargs):
+        super().__init__(*args, **kwargs)
+        self.spoiled = set(spoiled)
+
+    def estimate(self, previous, current):
+        relative = super().estimate(previous, current)
+        T = invert_transform(self.T_body_cam) @ invert_transform(
+            self.poses[previous.t_ns]) @ self.poses[current.t_ns] @ self.T_body_cam
+        direction = T[:3, 3] / max(np.linalg.norm(T[:3, 3]), 1e-9)
+        if current.t_ns in self.spoiled:  # 40 deg off, about the camera's vertical
+            c, s = np.cos(0.7), np.sin(0.7)
+            direction = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ direction
+        T[:3, 3] = direction
+        cov = np.diag([1e-6] * 3 + [np.radians(1.0) ** 2] * 3)
+        return dataclasses.replace(relative, T_cprev_ccur=T, covariance_rot_trans=cov,
+                                   metric=False)
+
+
+def test_a_two_view_direction_far_from_the_imus_is_left_out(config, drive):
+    """
+    One camera's direction-only motion, 40 deg off at a sigma of 1, now and then.
+
+    Held across its direction such a motion pulls the step's length to nothing (a turn of
+    the day drive, seed 2: the speed fell from 8 to 1.3 m/s in half a second); the smoother
+    leaves out a direction more than 3 sigmas (its own and the prediction's) from the IMU's.
+    """
+    from unittest import mock
+
+    import brightvo_core.backend.smoother as smoother_module
+
+    short = drive.until(30.0)
+    spoiled = set(short.frame_t_ns[60::25].tolist())  # moving by then; every 2.5 s
+
+    def ate(gate_sigmas):
+        frontend = DirectionOnlyFrontend(short.truth, config.extrinsics.T_body_cam, seed=5,
+                                         spoiled=spoiled)
+        pipeline = VioPipeline(config, frontend)
+        with mock.patch.object(smoother_module, '_DIRECTION_GATE_SIGMAS', gate_sigmas):
+            states = run_pipeline(pipeline, short)
+        est, ref = trajectories(states, short)
+        return evaluate(est, ref)['ate_rmse_m'], pipeline.counters
+
+    gated, counters = ate(3.0)
+    assert counters['two-view directions rejected'] >= len(spoiled), counters
+    # a few true ones too, as the car starts (measured: 18 of 290 frames for 10 spoiled)
+    assert counters['two-view directions rejected'] <= 2 * len(spoiled), counters
+    held, _ = ate(np.inf)
+    assert gated < 0.1 * held, (gated, held)  # measured: 0.26 against 19.5 m
