@@ -71,11 +71,12 @@ class TrackerConfig:
     gyro_guess: bool = True
     # KLT's window (px, square). A wider one lags behind looming texture: it takes in the
     # patch's surroundings, nearer or farther, that move otherwise than the corner. Against
-    # the simulator's true geometry (`benchmarks/track_accuracy.py`, a day drive at 9.5 m/s,
-    # tracks 8-16 frames old) the median error along the ray from the image centre was
-    # -1.42 px at 31, -0.46 px at 21 and 0.00 px at 15: the lag shrinks the flow, and one
-    # camera read it as a slower car (scale 0.72-0.77 while cruising). Session 22, 60 s drives,
-    # stereo + IMU, 21 -> 15: ATE % median / worst over seeds 1-8 day 0.061 / 0.170 -> 0.054 /
+    # the simulator's true geometry (`benchmarks/track_accuracy.py --frames 160:200`, seed 8's
+    # day drive at 9.5 m/s, tracks 2-15 frames old) the median error along the ray from the
+    # image centre was -0.95 px at 31, -0.41 px at 21 and -0.20 px at 15: the lag shrinks the
+    # flow, and one camera read it as a slower car (0.72-0.77 of the speed while cruising).
+    # (Another lag, ImageEnhancer's, is not the window's.) Session 22, 60 s drives, stereo +
+    # IMU, 21 -> 15: ATE % median / worst over seeds 1-8 day 0.061 / 0.170 -> 0.054 /
     # 0.113, night 0.177 / 0.322 -> 0.170 / 0.302; dusk 0.081 / 0.151 -> 0.111 / 0.119 and
     # rain 0.108 / 0.172 -> 0.102 / 0.143 (seeds 1-4); real KITTI 01 head 1.95 -> 1.70 m,
     # EuRoC 3.8 -> 3.8 mm; one camera's tracks day 0.59 / 3.39 -> 0.46 / 2.06
@@ -93,6 +94,14 @@ class ImageEnhancer:
 
     Low light: CLAHE lifts the dark scene's texture so corners exist to track; the blur keeps it
     from amplifying sensor noise into corners.
+
+    CLAHE's mapping is fixed to the image's tiles, so it pulls KLT's tracks towards standing
+    still (session 22, `benchmarks/track_accuracy.py`, seed 8 at 9.5 m/s, tracks one frame
+    old, median error along the ray from the image centre: night -0.55 px on CLAHE's image
+    against -0.22 px on the blurred grey, day -0.11 / -0.05). KLT on the blurred grey, corners
+    still found on CLAHE's, helped the 60 s drives at dusk and in rain (ATE summed over seeds
+    1-4 -32 / -10 %) but not at night (median of 8 0.170 -> 0.213 %) or on the real KITTI 01
+    head (1.70 -> 1.93 m), so it is not taken.
     """
 
     def __init__(self):
