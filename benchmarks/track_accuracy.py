@@ -40,6 +40,8 @@ from brightvo_core.fileio import write_text_atomic
 from brightvo_core.tracking import FeatureTracker, TrackerConfig
 import numpy as np
 
+_MIN_PER_AGE = 30  # observations of an age to plot its median
+
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -82,9 +84,9 @@ def plot(results, path, title):
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for window, errors in results.items():
-        ages = np.arange(1, min(30, int(errors.ages.max(initial=1))) + 1)
-        medians = [np.median(errors.radial_px[errors.ages == a]) if np.any(errors.ages == a)
-                   else np.nan for a in ages]
+        # ages that enough tracks reach: the oldest few tracks' median is noise
+        ages = [a for a in range(1, 31) if np.sum(errors.ages == a) >= _MIN_PER_AGE]
+        medians = [np.median(errors.radial_px[errors.ages == a]) for a in ages]
         ax.plot(ages, medians, marker='o', ms=3, label=f'{window} px window')
     ax.axhline(0.0, color='k', lw=0.8)
     ax.set_xlabel('track age (frames)')
