@@ -47,12 +47,16 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--seed', type=int, default=8)
     parser.add_argument('--condition', default='day')
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help="the drive simulated (s): 60 is consistency.py's drives")
     parser.add_argument('--frames', default='160:230', help='first:end frame (10 Hz)')
     parser.add_argument('--windows', default='21,15', help='KLT windows (px) to compare')
     parser.add_argument('--out', type=Path, default=Path('runs/track_accuracy'))
     args = parser.parse_args()
     first, end = (int(v) for v in args.frames.split(':'))
-    spec = SimulationSpec(args.condition, max(60.0, end / 10.0 + 1.0), args.seed, 0.5)
+    spec = SimulationSpec(args.condition, args.duration, args.seed, 0.5)
+    if not 0 <= first < end <= args.duration * spec.camera_hz:
+        parser.error(f'--frames {args.frames}: not within the {args.duration:g} s drive')
     print(f'rendering frames {first}-{end - 1} of the {args.condition} drive, seed {args.seed}',
           file=sys.stderr)
     frames = list(frames_with_depth(spec, first, end - first))

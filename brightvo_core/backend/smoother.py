@@ -184,19 +184,30 @@ class SlidingWindowSmoother:
         35-136 deg), and held across its direction it pulled the step's length to nothing:
         the speed fell from 8 to 1.3 m/s in half a second and stayed wrong.
         """
-        T_bc = self.T_body_cam
-        u = T_bc[:3, :3] @ relative_pose.T_cprev_ccur[:3, 3]
-        step = T_predicted[:3, 3] - (T_bc[:3, 3] - T_predicted[:3, :3] @ T_bc[:3, 3])
+        u, lever, direction_var = self._direction_parts(relative_pose, T_predicted[:3, :3])
+        step = T_predicted[:3, 3] - lever
         length = float(np.linalg.norm(step))
         if length < 1e-6 or np.linalg.norm(u) < 1e-12:
             return True
         cos = float(u @ step) / (float(np.linalg.norm(u)) * length)
         angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
-        direction_var = float(np.mean(np.diag(relative_pose.covariance_rot_trans)[3:]))
         dt_s = (relative_pose.t_cur_ns - relative_pose.t_prev_ns) * 1e-9
         velocity_var = float(np.trace(self._velocity_cov))
         predicted_var = velocity_var * dt_s ** 2 / max(length, _MIN_DIRECTION_LENGTH_M) ** 2
         return angle <= _DIRECTION_GATE_SIGMAS * np.sqrt(direction_var + predicted_var)
+
+    def _direction_parts(self, relative_pose, R_body):
+        """
+        Return a direction-only motion's pieces in the body frame: (u, lever, variance).
+
+        u: the camera's translation direction (not normalised); lever: (I - R_body) p, what the
+        camera's lever arm p adds to the body's translation when it turns by R_body; variance:
+        the direction's (rad^2, the mean of its translation block).
+        """
+        T_bc = self.T_body_cam
+        p = T_bc[:3, 3]
+        return (T_bc[:3, :3] @ relative_pose.T_cprev_ccur[:3, 3], p - R_body @ p,
+                float(np.mean(np.diag(relative_pose.covariance_rot_trans)[3:])))
 
     def direction_only_motion(self, relative_pose, T_predicted):
         """
@@ -207,16 +218,12 @@ class SlidingWindowSmoother:
         left free (a huge variance along u); across u the variance is the direction's,
         scaled by s. So the camera constrains rotation and direction, the IMU the length.
         """
-        T_bc = self.T_body_cam
-        R_bc, p = T_bc[:3, :3], T_bc[:3, 3]
         T_body, cov_body = self.body_motion(relative_pose)
         R_body = T_body[:3, :3]
-        u = R_bc @ relative_pose.T_cprev_ccur[:3, 3]
+        u, lever, direction_var = self._direction_parts(relative_pose, R_body)
         u /= max(np.linalg.norm(u), 1e-12)
-        lever = p - R_body @ p
         s = max(0.0, float(u @ (T_predicted[:3, 3] - lever)))
         T_body[:3, 3] = s * u + lever
-        direction_var = float(np.mean(np.diag(relative_pose.covariance_rot_trans)[3:]))
         along = np.outer(u, u)
         # across the direction the error is length x angle; the length is only predicted, so
         # never let a small prediction make that constraint tight

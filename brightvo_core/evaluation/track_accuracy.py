@@ -26,6 +26,7 @@ reads to one camera as a slower car.
 
 from dataclasses import dataclass
 
+from brightvo_core.geometry import invert_transform
 import numpy as np
 
 
@@ -67,7 +68,7 @@ def track_errors(tracker, frames, K, pixel_centre=0.0, max_depth_m=150.0, smooth
     world, ages, offsets, radial = {}, [], [], []
     for frame, depth, T_world_cam in frames:
         tracked = tracker.track(frame)
-        T_cam_world = np.linalg.inv(T_world_cam)
+        T_cam_world = invert_transform(T_world_cam)
         for track_id, point, age in zip(tracked.ids.tolist(), tracked.points,
                                         tracked.ages.tolist(), strict=True):
             if age == 0:

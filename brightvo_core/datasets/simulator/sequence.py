@@ -212,14 +212,18 @@ def frames_with_depth(spec, first=0, count=1):
     renderer = _renderer(spec, motion)
     frame_dt_ns = round(1e9 / spec.camera_hz)
     for i in range(first, first + count):
-        t_ns = START_NS + i * frame_dt_ns
-        truth = motion.sample([(t_ns - START_NS) / 1e9])
-        T_world_body = truth.T_world_body[0]
+        t_ns, T_world_body, velocity = _frame_truth(motion, i, frame_dt_ns)
         T_world_cam = T_world_body @ T_BODY_CAM
         image, depth = renderer.render_with_depth(
-            T_world_cam, T_world_body, float(np.linalg.norm(truth.velocity_world_m_s[0])),
-            (i, 0))
+            T_world_cam, T_world_body, float(np.linalg.norm(velocity)), (i, 0))
         yield ImageFrame(t_ns, image, 'mono8', spec.intrinsics.frame_id), depth, T_world_cam
+
+
+def _frame_truth(motion, i, frame_dt_ns):
+    """Return frame i's stamp, true body pose and velocity (the one clock of every frame)."""
+    t_ns = START_NS + i * frame_dt_ns
+    truth = motion.sample([(t_ns - START_NS) / 1e9])
+    return t_ns, truth.T_world_body[0], truth.velocity_world_m_s[0]
 
 
 def _imu_clock(imu, spec):
@@ -298,9 +302,7 @@ def _rendered_frames(spec, motion, renderer, n_frames, frame_dt_ns):
     cameras = [T_BODY_CAM, T_BODY_CAM_RIGHT] if spec.stereo else [T_BODY_CAM]
 
     def start(pool, i):
-        t_ns = START_NS + i * frame_dt_ns
-        truth = motion.sample([(t_ns - START_NS) / 1e9])
-        T_world_body, velocity = truth.T_world_body[0], truth.velocity_world_m_s[0]
+        t_ns, T_world_body, velocity = _frame_truth(motion, i, frame_dt_ns)
         speed = float(np.linalg.norm(velocity))
         images = [pool.submit(renderer.render_with_depth, T_world_body @ T_body_cam,
                               T_world_body, speed, (i, camera))
