@@ -42,7 +42,11 @@ from dataclasses import dataclass
 import itertools
 import logging
 
-from brightvo_core.backend.initialisation import gravity_aligned_rotation, InitialState
+from brightvo_core.backend.initialisation import (
+    gravity_aligned_rotation,
+    InitialState,
+    start_jacobian,
+)
 from brightvo_core.imu.buffer import ImuSegment
 from brightvo_core.imu.preintegration import preintegrate
 import gtsam
@@ -320,15 +324,14 @@ class InertialAligner:
               and cost <= _MAX_COST_PER_PROJECTION * self._projections)
         velocity_sigma, initial = np.nan, None
         if ok:  # the marginals last: a QR of the whole window, a third of a try's time
-            try:
-                velocity_cov, pose_cov, bias_cov = _marginals(graph, result,
-                                                              [V(n - 1), X(n - 1), B(n - 1)])
+            try:  # in the order of a state's tangent (start_jacobian's)
+                joint = _marginal(graph, result, [X(n - 1), V(n - 1), B(n - 1)])
             except np.linalg.LinAlgError:
                 LOG.debug('alignment over %.1f s: no marginals', self.span_s)
                 return None
-            velocity_sigma = float(np.sqrt(np.linalg.eigvalsh(velocity_cov).max()))
+            velocity_sigma = float(np.sqrt(np.linalg.eigvalsh(joint[6:9, 6:9]).max()))
             ok = velocity_sigma <= b.vi_align_max_velocity_sigma_m_s
-            initial = self._initial_state(result, velocity_sigma, pose_cov, bias_cov)
+            initial = self._initial_state(result, velocity_sigma, joint)
         self.last = Alignment(initial, speed, velocity_sigma, cost, rival[1], rival[0], points,
                               self._used[-1].t_ns)
         LOG.info('alignment over %.1f s: speed %.2f m/s +- %.3f, cost %.1f (rival %.2f m/s at '
@@ -337,21 +340,28 @@ class InertialAligner:
                  'taken' if ok else 'not yet')
         return initial if ok else None
 
-    def _initial_state(self, result, velocity_sigma, pose_cov, bias_cov):
-        """Return the newest frame's state of a solution, with inflated marginal sigmas."""
-        b = self.backend
+    def _initial_state(self, result, velocity_sigma, joint):
+        """
+        Return the newest frame's state of a solution, with its inflated joint covariance.
+
+        Jointly: a moving start cannot tell a tilt from an accelerometer bias, nor either
+        from a wrong speed, but it knows their combination well; the separate sigmas lost that
+        (the smoother then moved tilt and bias apart by degrees within seconds).
+        """
         n = len(self._used)
         pose = result.atPose3(X(n - 1))
         bias = result.atConstantBias(B(n - 1))
-        R_world_body = gravity_aligned_rotation(pose.rotation().matrix().T @ [0.0, 0.0, 1.0])
-        velocity_body = pose.rotation().matrix().T @ result.atVector(V(n - 1))
-        tilt_sigma = float(np.sqrt(max(pose_cov[0, 0], pose_cov[1, 1])))
+        R_window = pose.rotation().matrix()
+        velocity_world = result.atVector(V(n - 1))
+        R_world_body = gravity_aligned_rotation(R_window.T @ [0.0, 0.0, 1.0])
+        velocity_body = R_window.T @ velocity_world
+        M = start_jacobian(R_window, velocity_world)
+        covariance = _INFLATION ** 2 * M @ joint @ M.T
+        tilt_sigma = float(np.sqrt(covariance[:2, :2].diagonal().max()))
         return InitialState(
             R_world_body, R_world_body @ velocity_body, bias.gyroscope(), bias.accelerometer(),
-            False, max(_INFLATION * tilt_sigma, b.prior_roll_pitch_sigma_rad),
-            max(_INFLATION * velocity_sigma, b.prior_velocity_sigma_m_s),
-            max(_INFLATION * float(np.sqrt(np.diag(bias_cov)[3:].max())),
-                b.prior_gyro_bias_sigma_rad_s))
+            False, tilt_sigma, _INFLATION * velocity_sigma,
+            float(np.sqrt(covariance[8:, 8:].diagonal().max())), covariance)
 
     def _agrees_with_last_try(self, result):
         """
@@ -397,9 +407,9 @@ def _fit_imu(positions, rotations, pims):
     return x[:-3].reshape(n, 3), x[-3:]
 
 
-def _marginals(graph, values, keys):
+def _marginal(graph, values, keys):
     """
-    Marginal covariances of ``keys`` by a QR of the whole Jacobian (those keys last).
+    Return the joint marginal covariance of ``keys``: a QR of the Jacobian, those keys last.
 
     GTSAM's Marginals use Cholesky, which calls this window (IMU information 1e10 beside
     points of 1e2) indeterminate; the trailing block of R is the keys' marginal information.
@@ -413,17 +423,12 @@ def _marginals(graph, values, keys):
     A, _ = graph.linearize(values).jacobian(ordering)
     if A.shape[0] < A.shape[1]:
         raise np.linalg.LinAlgError('fewer rows than unknowns')
-    dims = [_KEY_DIMS[chr(gtsam.Symbol(key).chr())] for key in keys]
-    tail = sum(dims)
+    tail = sum(_KEY_DIMS[chr(gtsam.Symbol(key).chr())] for key in keys)
     R_tail = np.linalg.qr(A, mode='r')[-tail:, -tail:]
     cov = np.linalg.inv(R_tail.T @ R_tail)
     if not np.all(np.isfinite(cov)):
         raise np.linalg.LinAlgError('singular marginal')
-    out, start = [], 0
-    for d in dims:
-        out.append(cov[start:start + d, start:start + d])
-        start += d
-    return out
+    return cov
 
 
 def _perpendicular_basis(ray):

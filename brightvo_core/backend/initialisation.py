@@ -38,6 +38,36 @@ class InitialState:
     roll_pitch_sigma_rad: float
     velocity_sigma_m_s: float
     gyro_bias_sigma_rad_s: float
+    # a joint covariance of START_COORDINATES (11 x 11), where one is known (the alignment):
+    # it replaces the three sigmas, which would lose how tilt, speed and biases go together
+    covariance: np.ndarray = None
+
+
+# a start's coordinates that a new world frame leaves unchanged (its yaw and origin are
+# chosen, not known), as rows of the first state's tangent (see start_jacobian)
+START_COORDINATES = ('tilt (2)', 'body velocity (3)', 'accel bias (3)', 'gyro bias (3)')
+
+
+def start_jacobian(R_world_body, velocity_world):
+    """
+    Return the map from a state's tangent to START_COORDINATES (11 x 15).
+
+    The tangent: pose (rotation, translation), velocity, bias (accel, gyro); GTSAM perturbs
+    a pose in the body frame, R Exp(w). Tilt: the rotation about the two body axes
+    perpendicular to up (about up is yaw). The body-frame velocity R^T v changes by
+    R^T dv + [R^T v]x w.
+    """
+    R = np.asarray(R_world_body, float)
+    up = R.T @ np.array([0.0, 0.0, 1.0])
+    a = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    x, y, z = R.T @ np.asarray(velocity_world, float)
+    M = np.zeros((11, 15))
+    M[0:2, 0:3] = [a, np.cross(up, a)]
+    M[2:5, 0:3] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
+    M[2:5, 6:9] = R.T
+    M[5:11, 9:15] = np.eye(6)
+    return M
 
 
 def gravity_aligned_rotation(up_body):

@@ -29,6 +29,7 @@ import logging
 import time
 
 from brightvo_core.backend import noise
+from brightvo_core.backend.initialisation import start_jacobian
 from brightvo_core.backend.odom import OdomChain
 from brightvo_core.errors import EstimatorError
 from brightvo_core.geometry import (
@@ -48,6 +49,8 @@ _UNKNOWN_VARIANCE = 1e6
 _MIN_DIRECTION_LENGTH_M = 0.5
 _DIRECTION_FLOOR_M = 0.01
 _RECOVERY_INFLATION = 10.0
+# the joint prior holds the tilt; the pose prior's own roll and pitch add nothing to it
+_FREE_TILT_RAD = 1e3
 _DIRECTION_GATE_SIGMAS = 3.0  # a direction-only motion this far from the prediction is left out
 
 
@@ -144,27 +147,26 @@ class SlidingWindowSmoother:
         pose = gtsam.Pose3(gtsam.Rot3(init.R_world_body), np.zeros(3))
         bias = gtsam.imuBias.ConstantBias(np.asarray(init.accel_bias_m_s2, float),
                                           np.asarray(init.gyro_bias_rad_s, float))
-        self._seed(t_ns, 0, pose, np.asarray(init.velocity_world_m_s, float), bias,
-                   noise.prior_pose(self.backend, init.roll_pitch_sigma_rad),
-                   noise.prior_velocity(init.velocity_sigma_m_s),
-                   noise.prior_bias(init.gyro_bias_sigma_rad_s,
-                                    self.backend.prior_accel_bias_sigma_m_s2))
+        velocity = np.asarray(init.velocity_world_m_s, float)
+        if init.covariance is None:
+            priors = _priors(0, pose, velocity, bias,
+                             noise.prior_pose(self.backend, init.roll_pitch_sigma_rad),
+                             noise.prior_velocity(init.velocity_sigma_m_s),
+                             noise.prior_bias(init.gyro_bias_sigma_rad_s,
+                                              self.backend.prior_accel_bias_sigma_m_s2))
+        else:
+            priors = _joint_priors(0, pose, velocity, bias, init.covariance, self.backend)
+        self._seed(t_ns, 0, pose, velocity, bias, priors)
         self._odom.rebase(pose.matrix())  # a new world frame
         return self.estimate(status)
 
-    def _seed(self, t_ns, index, pose, velocity, bias, pose_noise, velocity_noise, bias_noise):
+    def _seed(self, t_ns, index, pose, velocity, bias, priors):
+        """Start a new window at one state with its ``priors`` (a graph)."""
         self._smoother = self._new_smoother()
         self._stamps = {}
         if self.landmarks is not None:
             self.landmarks.clear()
-        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        graph.add(gtsam.PriorFactorPose3(X(index), pose, pose_noise))
-        graph.add(gtsam.PriorFactorVector(V(index), velocity, velocity_noise))
-        graph.add(gtsam.PriorFactorConstantBias(B(index), bias, bias_noise))
-        values.insert(X(index), pose)
-        values.insert(V(index), velocity)
-        values.insert(B(index), bias)
-        self._update(graph, values, index, t_ns)
+        self._update(priors, _state_values(index, pose, velocity, bias), index, t_ns)
         self._read(index, t_ns)
 
     def body_motion(self, relative_pose):
@@ -452,11 +454,13 @@ class SlidingWindowSmoother:
         LOG.warning('smoother update failed at keyframe %d (%s); re-seeding from the last '
                     'good state', index, first_line.strip())
         cov = self._last.pose_covariance * _RECOVERY_INFLATION
-        self._seed(t_ns, index, pose, np.asarray(velocity, float), self._last.bias,
-                   noise.pose_from_covariance(cov, self.backend.vo_min_sigma),
-                   noise.prior_velocity(self.backend.moving_start_velocity_sigma_m_s),
-                   noise.prior_bias(self.backend.prior_gyro_bias_sigma_rad_s,
-                                    self.backend.prior_accel_bias_sigma_m_s2))
+        velocity = np.asarray(velocity, float)
+        self._seed(t_ns, index, pose, velocity, self._last.bias, _priors(
+            index, pose, velocity, self._last.bias,
+            noise.pose_from_covariance(cov, self.backend.vo_min_sigma),
+            noise.prior_velocity(self.backend.moving_start_velocity_sigma_m_s),
+            noise.prior_bias(self.backend.prior_gyro_bias_sigma_rad_s,
+                             self.backend.prior_accel_bias_sigma_m_s2)))
 
     def estimate(self, status):
         """Return the newest keyframe as a StateEstimate (covariances in ROS order, world axes)."""
@@ -527,3 +531,38 @@ class SlidingWindowSmoother:
         self._landmarks_carried = False
         if self.landmarks is not None:
             self.landmarks.clear()
+
+
+def _state_values(index, pose, velocity, bias):
+    """Return one state's values."""
+    values = gtsam.Values()
+    values.insert(X(index), pose)
+    values.insert(V(index), velocity)
+    values.insert(B(index), bias)
+    return values
+
+
+def _priors(index, pose, velocity, bias, pose_noise, velocity_noise, bias_noise):
+    """Return separate priors on a state's pose, velocity and bias (a graph)."""
+    graph = gtsam.NonlinearFactorGraph()
+    graph.add(gtsam.PriorFactorPose3(X(index), pose, pose_noise))
+    graph.add(gtsam.PriorFactorVector(V(index), velocity, velocity_noise))
+    graph.add(gtsam.PriorFactorConstantBias(B(index), bias, bias_noise))
+    return graph
+
+
+def _joint_priors(index, pose, velocity, bias, covariance, backend):
+    """
+    Fix a state's yaw and origin (the new frame's) and hold the rest by one joint Gaussian.
+
+    ``covariance``: of START_COORDINATES, linear in the state's tangent at the seed.
+    """
+    graph = gtsam.NonlinearFactorGraph()
+    graph.add(gtsam.PriorFactorPose3(X(index), pose, noise.prior_pose(backend, _FREE_TILT_RAD)))
+    # whitened by hand: a JacobianFactor takes only diagonal noise
+    L = np.linalg.cholesky(np.asarray(covariance, float))
+    A = np.linalg.solve(L, start_jacobian(pose.rotation().matrix(), velocity))
+    joint = gtsam.JacobianFactor(X(index), A[:, :6], V(index), A[:, 6:9], B(index), A[:, 9:],
+                                 np.zeros(len(A)), gtsam.noiseModel.Unit.Create(len(A)))
+    graph.add(gtsam.LinearContainerFactor(joint, _state_values(index, pose, velocity, bias)))
+    return graph

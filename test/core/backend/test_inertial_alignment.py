@@ -18,6 +18,7 @@ import dataclasses
 from pathlib import Path
 
 from brightvo_core.backend.inertial_alignment import _structure, AlignmentFrame, InertialAligner
+from brightvo_core.backend.initialisation import start_jacobian
 from brightvo_core.backend.landmarks import LandmarkWindow
 from brightvo_core.config import BackendConfig, ImuConfig
 from brightvo_core.geometry import make_transform
@@ -127,6 +128,15 @@ def test_a_turning_start_gives_speed_and_gravity(speed0, accel, yaw_rate):
     assert forward[0] > 0.99 * np.linalg.norm(forward)
     assert init.velocity_sigma_m_s <= 2 * BackendConfig().vi_align_max_velocity_sigma_m_s
     assert not init.still
+    # the truth (level, driving along body x, no biases) within the start's joint covariance
+    M = start_jacobian(init.R_world_body, init.velocity_world_m_s)
+    up = init.R_world_body.T @ [0, 0, 1.0]
+    du = np.array([0, 0, 1.0]) - up
+    error = np.concatenate([[du @ np.cross(up, M[0, :3]), -du @ M[0, :3]],
+                            [speed_true, 0, 0] - forward, -init.accel_bias_m_s2,
+                            -init.gyro_bias_rad_s])
+    nees = error @ np.linalg.solve(init.covariance, error)
+    assert nees < 31.3  # chi-square, 11 degrees of freedom, 99.9 %
 
 
 def test_a_steady_straight_cruise_is_not_taken():
@@ -152,6 +162,8 @@ def test_single_camera_start_while_driving_on_the_day_bag(tmp_path):
     cut at 6.28 m/s (true 6.33), 0.06 m ATE over its first 3 s, 5.2 m over the whole run
     (what follows a one-camera start is fragile: README, moving starts). Before the gyro's
     guess it began 8.1 s after the cut, past the stretch that later breaks it (0.69 m).
+    Session 23: 2.6 s after the cut at 6.22 m/s, 0.13 m over the first 3 s; the whole run
+    4.05 m with the start's separate sigmas, 3.58 m with its joint covariance.
     """
     from brightvo_core import runner
     from brightvo_core.config import load_config

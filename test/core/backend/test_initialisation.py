@@ -14,7 +14,13 @@
 
 from pathlib import Path
 
-from brightvo_core.backend.initialisation import gravity_aligned_rotation, initial_state, is_still
+from brightvo_core.backend.initialisation import (
+    gravity_aligned_rotation,
+    initial_state,
+    is_still,
+    start_jacobian,
+)
+from brightvo_core.backend.smoother import _joint_priors
 from brightvo_core.config import BackendConfig
 from brightvo_core.datasets.rosbag import write_from
 from brightvo_core.errors import EstimatorError
@@ -95,3 +101,51 @@ def test_a_stereo_start_while_cruising(tmp_path, frontend, bound_m):
     assert np.linalg.norm(result.states[0].velocity_world_m_s) > 3.0
     odom = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
     assert odom['ate_rmse_m'] < bound_m, odom
+
+
+def _start_coordinates(R_world_body, velocity_world, R_reference):
+    """Tilt of R against R_reference (START_COORDINATES' axes) and the body velocity."""
+    up, up_ref = R_world_body.T @ [0, 0, 1.0], R_reference.T @ [0, 0, 1.0]
+    a = start_jacobian(R_reference, np.zeros(3))[0, :3]  # the first tilt axis
+    du = up - up_ref  # = up_ref x w for a small body rotation w
+    return np.concatenate([[du @ np.cross(up_ref, a), -du @ a], R_world_body.T @ velocity_world])
+
+
+def test_start_jacobian_matches_finite_differences_of_tilt_and_body_velocity():
+    R = so3_exp([0.05, -0.03, 1.2])
+    velocity = np.array([3.0, -4.0, 0.2])
+    M = start_jacobian(R, velocity)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        delta = rng.normal(0, 1e-6, 15)  # pose (rotation, translation), velocity, bias
+        moved = _start_coordinates(R @ so3_exp(delta[:3]), velocity + delta[6:9], R)
+        still = _start_coordinates(R, velocity, R)
+        np.testing.assert_allclose(moved - still, (M @ delta)[:5], rtol=1e-3, atol=1e-11)
+        np.testing.assert_array_equal((M @ delta)[5:], delta[9:])  # biases as they are
+    # rotating about up moves no tilt
+    np.testing.assert_allclose(M[:2, :3] @ (R.T @ [0, 0, 1.0]), 0.0, atol=1e-12)
+
+
+def test_the_smoother_holds_a_joint_start_covariance_as_given():
+    """The joint prior's marginal is the covariance handed over, correlations and all."""
+    import gtsam
+    from gtsam.symbol_shorthand import B, V, X
+
+    rng = np.random.default_rng(1)
+    scale = np.array([0.01] * 2 + [0.2] * 3 + [0.05] * 3 + [1e-3] * 3)
+    root = rng.normal(0, 1, (11, 11)) * scale[:, None]
+    covariance = root @ root.T + 1e-8 * np.eye(11)
+    pose = gtsam.Pose3(gtsam.Rot3(so3_exp([0.02, -0.01, 0.0])), np.zeros(3))
+    velocity = np.array([7.0, 0.5, 0.0])
+    bias = gtsam.imuBias.ConstantBias(np.array([0.01, 0.0, 0.02]), np.array([0.0, 1e-3, 0.0]))
+    graph = _joint_priors(0, pose, velocity, bias, covariance, BackendConfig())
+    values = gtsam.Values()
+    values.insert(X(0), pose)
+    values.insert(V(0), velocity)
+    values.insert(B(0), bias)
+    assert graph.error(values) == pytest.approx(0.0, abs=1e-12)
+    joint = gtsam.Marginals(graph, values).jointMarginalCovariance(
+        [X(0), V(0), B(0)]).fullMatrix()
+    M = start_jacobian(pose.rotation().matrix(), velocity)
+    np.testing.assert_allclose(M @ joint @ M.T, covariance, rtol=1e-4, atol=1e-12)
+    assert abs(np.corrcoef(root)[0, 5]) > 0.05  # the test's covariance is correlated
