@@ -72,8 +72,11 @@ _RETRY_S = 0.5              # between tries: each costs a few tenths of a second
 _SOLVED_FRAMES = 20
 _START_TILT_SIGMA_RAD = 0.3
 _START_GYRO_BIAS_SIGMA_RAD_S = 0.05
-# marginals assume the model is exact; the tracks' errors are not white
-_INFLATION = 2.0
+# marginals assume the model is exact; the tracks' errors are not white. Session 23, with the
+# joint covariance, one camera's moving starts (ATE median / mean): the 20 s bags cut at 2-10
+# and 12 s, 1.01 / 1.69 m at 2, 0.81 / 1.35 at 1.5, 0.70 / 1.13 at 1 (2.24 / 2.57 at 3); the
+# 60 s drives of seeds 1-4 cut at 5 / 13 / 21 / 37 s, 1.78 / 2.99 %, 1.74 / 2.64, 1.95 / 2.60
+_INFLATION = 1.5
 _KEY_DIMS = {'x': 6, 'v': 3, 'b': 6, 'l': 3}  # tangent size of each kind of variable
 
 

@@ -163,7 +163,8 @@ def test_single_camera_start_while_driving_on_the_day_bag(tmp_path):
     (what follows a one-camera start is fragile: README, moving starts). Before the gyro's
     guess it began 8.1 s after the cut, past the stretch that later breaks it (0.69 m).
     Session 23: 2.6 s after the cut at 6.22 m/s, 0.13 m over the first 3 s; the whole run
-    4.05 m with the start's separate sigmas, 3.58 m with its joint covariance.
+    4.05 m with the start's separate sigmas, 3.58 m with its joint covariance (sigmas
+    inflated 2x), 1.44 m inflated 1.5x.
     """
     from brightvo_core import runner
     from brightvo_core.config import load_config
