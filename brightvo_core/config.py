@@ -237,7 +237,7 @@ class BackendConfig:
     # solved for scale, gravity, velocity and biases over a window of vi_align_min_window_s
     # growing to vi_align_window_s (then sliding); taken once the newest velocity is known
     # this well. After vi_align_max_wait_s without, the rough start of a moving single camera
-    # is taken instead (speed unknown); 0 turns the alignment off
+    # (speed unknown) stands in until the alignment, which goes on, solves; 0 turns it off
     vi_align_min_window_s: float = 1.0
     vi_align_window_s: float = 3.0
     vi_align_max_velocity_sigma_m_s: float = 0.3

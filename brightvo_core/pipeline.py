@@ -102,6 +102,7 @@ class VioPipeline:
         self._still_since_ns = None
         self._accel_at_rest = None
         self._moving_before_start = False
+        self._realigning = False  # a rough start stands in until the alignment solves
         self.gnss = GnssAligner(config.backend, config.extrinsics.body_gnss_xyz_m)
 
     @property
@@ -126,6 +127,7 @@ class VioPipeline:
         self.gnss.reset()
         if self._aligner is not None:
             self._aligner.clear()
+        self._realigning = False
         self._init_ns = None
         self._last_vo_ns = None
         self._moving_before_start = False
@@ -159,6 +161,8 @@ class VioPipeline:
         relative = self._front_end(anchor, previous, frame)
         if self._keyframe is None:
             states = self._initialise(previous, frame, relative)
+        elif self._realigning and (state := self._late_alignment(previous, frame)):
+            states = [state]
         else:
             state = (None if self._is_keyframe(anchor, frame, relative)
                      else self._between_keyframes(anchor, frame, relative))
@@ -296,10 +300,26 @@ class VioPipeline:
         if self._aligner.waited_s < self.config.backend.vi_align_max_wait_s:
             return []
         LOG.warning('no visual-inertial alignment after %.1f s (the scale needs acceleration); '
-                    'starting with the speed unknown', self._aligner.waited_s)
+                    'starting with the speed unknown until it solves', self._aligner.waited_s)
         self.counters['alignments given up'] += 1
-        self._aligner.clear()
+        self._realigning = True  # the buffer stays: the window slides on
         return None
+
+    def _late_alignment(self, previous, frame):
+        """
+        Go on aligning after a rough start; the aligned start replaces it, or None.
+
+        The rough start knows no speed (+- half the top speed), and one camera drifts off
+        from it: on the 60 s night drive of seed 3 cut 5 s in, the speed reached 83 m/s and
+        the tilt error 60 deg before a reset started the alignment again.
+        """
+        aligned = self._align(previous, frame)
+        if aligned is None:
+            return None
+        self._realigning = False
+        self._aligner.clear()
+        self.counters['rough starts replaced'] += 1
+        return self._seed(frame, aligned, 'aligned, in place of the rough')
 
     def _seed(self, frame, init, kind):
         """Start the smoother at a frame from an InitialState; returns the first estimate."""

@@ -267,9 +267,13 @@ def test_geometric_stereo_reliable_wall_clock_compressed(domain, collector):
 
 
 def test_geometric_mono_best_effort_sim_time_raw(domain, collector):
+    # a 1 s IMU wait, as in the /clock alignment test below: in one full-suite run (session
+    # 23) one image of 200 went on without its IMU ('sync images without IMU (waited too
+    # long)': all 3981 IMU messages came, late), and one camera's pairwise result moved from
+    # 5.59 to 9.17 m; a rerun alone passed
     replay_and_check(domain, collector, 'geometric mono', mono=True,
                      play_options=('--qos', 'best_effort', '--clock', '--raw'),
-                     params={'use_sim_time': True}, stop=signal.SIGTERM)
+                     params={'use_sim_time': True, 'imu.max_wait_s': 1.0}, stop=signal.SIGTERM)
     assert collector.diagnostics.get('camera') == 'monocular'
 
 

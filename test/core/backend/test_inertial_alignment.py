@@ -186,20 +186,53 @@ def test_single_camera_start_while_driving_on_the_day_bag(tmp_path):
     assert odom['ate_rmse_m'] < 10.0, odom  # not the 22 m of a start at zero speed
 
 
-def test_an_alignment_that_waits_too_long_gives_way_to_the_rough_start(tmp_path):
-    # vi_align_max_wait_s shorter than the first window: the old start (speed unknown) at once
+def one_camera_from(tmp_path, offset_s, max_wait_s):
+    """Run the day bag cut ``offset_s`` in, one camera, the alignment waiting at most so long."""
     from brightvo_core import runner
     from brightvo_core.config import load_config
     from brightvo_core.datasets.rosbag import write_from
 
-    bag = write_from(ROOT / 'bags' / 'sim_day.mcap', tmp_path / 'cruise.mcap', 15.0)
+    bag = write_from(ROOT / 'bags' / 'sim_day.mcap', tmp_path / 'cut.mcap', offset_s)
     config = runner.bag_extrinsics(bag, load_config(ROOT / 'config' / 'sim.yaml'))
     config = dataclasses.replace(config, backend=dataclasses.replace(
-        config.backend, vi_align_max_wait_s=0.5))
-    result = runner.run_pass(bag, config, runner.make_frontend('tracks', bag, config, mono=True))
+        config.backend, vi_align_max_wait_s=max_wait_s))
+    return runner.run_pass(bag, config, runner.make_frontend('tracks', bag, config, mono=True))
+
+
+def test_an_alignment_that_waits_too_long_gives_way_to_the_rough_start(tmp_path):
+    # vi_align_max_wait_s shorter than the first window: the old start (speed unknown) at once
+    result = one_camera_from(tmp_path, 15.0, 0.5)
     assert result.counters['alignments given up'] == 1
     assert result.counters.get('alignments', 0) == 0
     assert len(result.states) > 30  # of the 50 frames after the cut
+
+
+def test_the_alignment_goes_on_after_a_rough_start_and_replaces_it(tmp_path):
+    """
+    Replace a rough start by the alignment that goes on: its speed is right for 3 s.
+
+    Given up after 0.5 s, the day bag cut 6 s in starts rough (1 m/s against 6.3), and the
+    alignment, still trying, replaces it 3 s after the cut at 6.45 m/s (measured). Before,
+    the rough start stayed: on the 60 s night drive of seed 3 cut 5 s in, the speed ran to
+    83 m/s before a reset (35.6 m ATE after 13 s; 8.4 m with the alignment going on).
+    """
+    from brightvo_core.types import EstimatorStatus
+
+    result = one_camera_from(tmp_path, 6.0, 0.5)
+    assert result.counters['alignments given up'] == 1
+    assert result.counters['rough starts replaced'] == 1
+    assert result.counters['initialisations'] == 2
+    states = result.states
+    replaced = next(i for i in range(1, len(states))
+                    if states[i].status == EstimatorStatus.INITIALISING
+                    and states[i - 1].status != EstimatorStatus.INITIALISING)
+    truth = {s.t_ns: s for s in result.ground_truth}
+    t0 = states[replaced].t_ns
+    for state in states[replaced:]:
+        if state.t_ns - t0 > 3e9:
+            break
+        assert np.linalg.norm(state.velocity_world_m_s) == pytest.approx(
+            np.linalg.norm(truth[state.t_ns].velocity_world_m_s), rel=0.15)
 
 
 @pytest.mark.parametrize('wait_s, ok', [(0.0, True), (-1.0, False)])
