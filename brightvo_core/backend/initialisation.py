@@ -38,22 +38,20 @@ class InitialState:
     roll_pitch_sigma_rad: float
     velocity_sigma_m_s: float
     gyro_bias_sigma_rad_s: float
-    # a joint covariance of START_COORDINATES (11 x 11), where one is known (the alignment):
-    # it replaces the three sigmas, which would lose how tilt, speed and biases go together
+    # a joint covariance of start_jacobian's coordinates (11 x 11), where one is known (the
+    # alignment): it replaces the three sigmas, which lose how tilt, speed and biases go
+    # together
     covariance: np.ndarray = None
-
-
-# a start's coordinates that a new world frame leaves unchanged (its yaw and origin are
-# chosen, not known), as rows of the first state's tangent (see start_jacobian)
-START_COORDINATES = ('tilt (2)', 'body velocity (3)', 'accel bias (3)', 'gyro bias (3)')
 
 
 def start_jacobian(R_world_body, velocity_world):
     """
-    Return the map from a state's tangent to START_COORDINATES (11 x 15).
+    Return the map from a state's tangent to its start coordinates (11 x 15).
 
-    The tangent: pose (rotation, translation), velocity, bias (accel, gyro); GTSAM perturbs
-    a pose in the body frame, R Exp(w). Tilt: the rotation about the two body axes
+    The coordinates that a new world frame leaves unchanged (its yaw and origin are chosen,
+    not known): tilt (2), body-frame velocity (3), accel bias (3), gyro bias (3). The
+    tangent: pose (rotation, translation), velocity, bias (accel, gyro); GTSAM perturbs a
+    pose in the body frame, R Exp(w). Tilt: the rotation about the two body axes
     perpendicular to up (about up is yaw). The body-frame velocity R^T v changes by
     R^T dv + [R^T v]x w.
     """

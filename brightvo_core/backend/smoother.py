@@ -555,7 +555,7 @@ def _joint_priors(index, pose, velocity, bias, covariance, backend):
     """
     Fix a state's yaw and origin (the new frame's) and hold the rest by one joint Gaussian.
 
-    ``covariance``: of START_COORDINATES, linear in the state's tangent at the seed.
+    ``covariance``: of start_jacobian's coordinates, linear in the tangent at the seed.
     """
     graph = gtsam.NonlinearFactorGraph()
     graph.add(gtsam.PriorFactorPose3(X(index), pose, noise.prior_pose(backend, _FREE_TILT_RAD)))

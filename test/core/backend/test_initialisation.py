@@ -104,7 +104,7 @@ def test_a_stereo_start_while_cruising(tmp_path, frontend, bound_m):
 
 
 def _start_coordinates(R_world_body, velocity_world, R_reference):
-    """Tilt of R against R_reference (START_COORDINATES' axes) and the body velocity."""
+    """Tilt of R against R_reference (start_jacobian's axes) and the body velocity."""
     up, up_ref = R_world_body.T @ [0, 0, 1.0], R_reference.T @ [0, 0, 1.0]
     a = start_jacobian(R_reference, np.zeros(3))[0, :3]  # the first tilt axis
     du = up - up_ref  # = up_ref x w for a small body rotation w
