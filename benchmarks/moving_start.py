@@ -92,14 +92,14 @@ def main():
     offsets = [float(x) for x in args.offsets.split(',')]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for bag in args.bags:
+        for bag, name_of_bag in zip(args.bags, bag_names(args.bags), strict=True):
             for offset in offsets:
-                cut = write_from(bag, Path(tmp) / f'{Path(bag).stem}_{offset:g}.mcap', offset)
+                cut = write_from(bag, Path(tmp) / f'{name_of_bag}_{offset:g}.mcap', offset)
                 for name, mono, cfg in variants:
                     label = name.split(',')[0] + ('_off' if cfg is off else '')
-                    trace = (out / f'trace_{Path(bag).stem}_{offset:g}_{label}.png'
+                    trace = (out / f'trace_{name_of_bag}_{offset:g}_{label}.png'
                              if args.trace else None)
-                    row = {'bag': Path(bag).name, 'offset_s': offset, 'cameras': name,
+                    row = {'bag': name_of_bag, 'offset_s': offset, 'cameras': name,
                            **run_one(cut, mono, cfg, args.frontend, trace)}
                     rows.append(row)
                     print(f"{row['bag']:>16} +{offset:4.1f} s {name:>18}: ATE "
@@ -112,6 +112,13 @@ def main():
     (out / 'moving_start.json').write_text(json.dumps(rows, indent=1))
     plot(rows, out / 'moving_start.png', args.frontend)
     print(f'wrote {out / "moving_start.json"} and {out / "moving_start.png"}')
+
+
+def bag_names(bags):
+    """Return a name per bag: its stem, or its folders too where stems repeat (sim.mcap)."""
+    stems = [Path(b).stem for b in bags]
+    return [stem if stems.count(stem) == 1 else '_'.join(Path(b).with_suffix('').parts[-3:])
+            for b, stem in zip(bags, stems, strict=True)]
 
 
 def plot(rows, path, frontend):
