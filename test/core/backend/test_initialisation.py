@@ -20,7 +20,7 @@ from brightvo_core.backend.initialisation import (
     is_still,
     start_jacobian,
 )
-from brightvo_core.backend.smoother import _joint_priors
+from brightvo_core.backend.smoother import _joint_priors, _state_values
 from brightvo_core.config import BackendConfig
 from brightvo_core.datasets.rosbag import write_from
 from brightvo_core.errors import EstimatorError
@@ -139,10 +139,7 @@ def test_the_smoother_holds_a_joint_start_covariance_as_given():
     velocity = np.array([7.0, 0.5, 0.0])
     bias = gtsam.imuBias.ConstantBias(np.array([0.01, 0.0, 0.02]), np.array([0.0, 1e-3, 0.0]))
     graph = _joint_priors(0, pose, velocity, bias, covariance, BackendConfig())
-    values = gtsam.Values()
-    values.insert(X(0), pose)
-    values.insert(V(0), velocity)
-    values.insert(B(0), bias)
+    values = _state_values(0, pose, velocity, bias)
     assert graph.error(values) == pytest.approx(0.0, abs=1e-12)
     joint = gtsam.Marginals(graph, values).jointMarginalCovariance(
         [X(0), V(0), B(0)]).fullMatrix()
