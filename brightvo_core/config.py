@@ -237,7 +237,8 @@ class BackendConfig:
     # solved for scale, gravity, velocity and biases over a window of vi_align_min_window_s
     # growing to vi_align_window_s (then sliding); taken once the newest velocity is known
     # this well. After vi_align_max_wait_s without, the rough start of a moving single camera
-    # (speed unknown) stands in until the alignment, which goes on, solves; 0 turns it off
+    # (speed unknown) stands in until the alignment, which goes on, solves (trying every 2 s
+    # once as long again has passed, to bound its CPU on a long cruise); 0 turns it off
     vi_align_min_window_s: float = 1.0
     vi_align_window_s: float = 3.0
     vi_align_max_velocity_sigma_m_s: float = 0.3

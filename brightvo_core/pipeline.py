@@ -296,12 +296,16 @@ class VioPipeline:
         aligned = self._align(previous, frame)
         if aligned is not None:
             self._aligner.clear()
+            self._realigning = False  # solved before a rough start could begin
             return [self._seed(frame, aligned, 'aligned')]
         if self._aligner.waited_s < self.config.backend.vi_align_max_wait_s:
             return []
-        LOG.warning('no visual-inertial alignment after %.1f s (the scale needs acceleration); '
-                    'starting with the speed unknown until it solves', self._aligner.waited_s)
-        self.counters['alignments given up'] += 1
+        if not self._realigning:  # once: the fused mode may wait for a pair to start from
+            LOG.warning('no visual-inertial alignment after %.1f s (the scale needs '
+                        'acceleration); starting with the speed unknown until it solves',
+                        self._aligner.waited_s)
+            self.counters['alignments given up'] += 1
+            self._aligner.retry_slowly(after_s=self.config.backend.vi_align_max_wait_s)
         self._realigning = True  # the buffer stays: the window slides on
         return None
 

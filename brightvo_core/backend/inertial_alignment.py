@@ -69,6 +69,11 @@ _SAME_SPEED = 0.1           # ... unless their speeds agree to this share
 # and speed shrunk to nothing, a steady speed read as a tilt), however tight its marginal
 _MIN_SPEED_M_S = 0.3
 _RETRY_S = 0.5              # between tries: each costs a few tenths of a second of CPU
+# between tries a while after the pipeline gave up and started rough: a cruise may not solve
+# for minutes, and tries every _RETRY_S would take up to a core for as long. Not at once:
+# the 60 s drives' four give-ups solved 3-5 s later, and tries every 2 s from the give-up
+# on came 1-2 s later and left 5-41 % more ATE (session 24)
+_SLOW_RETRY_S = 2.0
 _SOLVED_FRAMES = 20
 _START_TILT_SIGMA_RAD = 0.3
 _START_GYRO_BIAS_SIGMA_RAD_S = 0.05
@@ -123,6 +128,7 @@ class InertialAligner:
         self.frames = []
         self.first_ns = None   # when buffering began (not moved by sliding)
         self._tried_ns = None
+        self._slow_from_ns = None  # tries every _SLOW_RETRY_S from then on (retry_slowly)
         self._projections = 0  # in the last try's graph
         self._used = []        # the frames of the try being solved (_frames_to_solve)
         self.tries = 0
@@ -132,7 +138,12 @@ class InertialAligner:
         self.frames = []
         self.first_ns = None
         self._tried_ns = None
+        self._slow_from_ns = None
         self.last = None
+
+    def retry_slowly(self, after_s):
+        """Try every _SLOW_RETRY_S from ``after_s`` after the newest frame (until ``clear``)."""
+        self._slow_from_ns = self.frames[-1].t_ns + round(after_s * 1e9)
 
     @property
     def span_s(self):
@@ -157,8 +168,10 @@ class InertialAligner:
     def solve(self):
         """Return the newest frame's InitialState once the window solves; None until then."""
         newest = self.frames[-1].t_ns
+        slow = self._slow_from_ns is not None and newest >= self._slow_from_ns
+        retry_s = _SLOW_RETRY_S if slow else _RETRY_S
         if self.span_s < self.backend.vi_align_min_window_s or (
-                self._tried_ns is not None and newest - self._tried_ns < _RETRY_S * 1e9):
+                self._tried_ns is not None and newest - self._tried_ns < retry_s * 1e9):
             return None
         self._tried_ns = newest
         self.tries += 1
