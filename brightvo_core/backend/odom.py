@@ -28,7 +28,18 @@ than the estimate's. Its variance is instead carried along the chain, each step 
 variance of the increment's turn from the smoother's joint marginal of the two keyframes (a
 random walk: heading errors of successive increments are nearly independent, unlike position
 ones, which the velocity error ties together - a chained position variance gave NEES 117).
+
+Nearly, not quite: the gyro bias error is common to successive increments. In the smoother's
+marginals an increment's turn error follows its bias error almost fully (0.9-1.0 of the bias
+times the interval, 60 s drives), and over 60 s the heading error grew steadily, the same by
+day and night (the IMU's, not the camera's). So the part of each turn error that the bias
+explains is taken as correlated with that of the increments before, decaying over the
+smoother's lag (each window's bias is mostly its own measurements'): a Gauss-Markov cross
+term. Mean yaw NEES over the 60 s drives, random walk -> with the cross term (session 24):
+one camera day / night (seeds 1-8) 10.9 / 10.1 -> 4.4 / 4.0, dusk (seeds 1-4) 3.2 -> 1.3;
+stereo 6.9 / 7.0 -> 3.1 / 3.0, dusk 3.0 -> 1.3; the worst drive (seed 5, one camera by day) 35 -> 14.
 """
+import math
 
 from brightvo_core.geometry import (
     invert_transform,
@@ -53,18 +64,22 @@ def _turn(R_world_body):
 class OdomChain:
     """T_odom_body of the newest keyframe, its heading variance and its covariance."""
 
-    def __init__(self):
+    def __init__(self, bias_correlation_s):
+        """``bias_correlation_s``: over how long the bias errors of the increments correlate."""
         self.T_odom_body = None
         self._yaw_var = 0.0
+        self._tau_s = bias_correlation_s
+        self._bias_turns = 0.0  # the bias-explained turn errors so far, decayed (_bias_cross)
         self._base = None  # (T_odom_world at the last initialise, odom covariance then)
         self._last_cov = None  # of the newest keyframe's odom pose (ROS order)
 
-    def advance(self, T_prev, T_new, joint_cov):
+    def advance(self, T_prev, T_new, joint_cov, dt_s=0.0):
         """
         Move by the increment T_prev -> T_new of one solution (world axes of that solution).
 
-        ``joint_cov``: 12x12 joint covariance of the two poses in GTSAM's body tangent, the
-        previous pose first. The first call starts the chain at ``T_new``.
+        ``joint_cov``: joint covariance of the two poses in GTSAM's body tangent, the previous
+        pose first, then the new state's IMU bias (18x18; 12x12 where the bias is not known).
+        ``dt_s``: the increment's interval. The first call starts the chain at ``T_new``.
         """
         if self.T_odom_body is None:
             self.T_odom_body = np.array(T_new, float)
@@ -75,11 +90,32 @@ class OdomChain:
         self.T_odom_body = make_transform(R_yaw @ T_new[:3, :3],
                                           odom[:3, 3] + R_yaw @ (T_new[:3, 3] - T_prev[:3, 3]))
         j = np.concatenate([-_turn(T_prev[:3, :3]), _turn(T_new[:3, :3])])
-        self._yaw_var += float(j @ joint_cov @ j)
+        self._yaw_var += float(j @ joint_cov[:12, :12] @ j)
+        self._yaw_var += self._bias_cross(j, joint_cov, T_new[:3, :3], dt_s)
+
+    def _bias_cross(self, j, joint_cov, R_world_body, dt_s):
+        """
+        Return the covariance of this turn's error with the earlier ones' through the bias.
+
+        The part of the turn error that the gyro bias about the vertical explains (its
+        regression on that bias, in sigmas of it) is correlated with the earlier parts by
+        exp(-dt / bias_correlation_s); its own variance is already in the turn's.
+        """
+        decay = math.exp(-dt_s / self._tau_s) if self._tau_s > 0 else 0.0
+        explained = 0.0
+        if joint_cov.shape[0] == 18:
+            u = np.concatenate([np.zeros(3), R_world_body.T @ _E_Z])  # [accel, gyro] bias
+            bias_var = float(u @ joint_cov[12:, 12:] @ u)
+            if bias_var > 0:
+                explained = float(j @ joint_cov[:12, 12:] @ u) / math.sqrt(bias_var)
+        earlier = self._bias_turns * decay
+        self._bias_turns = earlier + explained
+        return 2.0 * explained * earlier
 
     def rebase(self, T_world_body):
         """Note a new world frame (an initialise): odom goes on with the error it had then."""
         carried = np.zeros((6, 6)) if self._last_cov is None else self._last_cov
+        self._bias_turns = 0.0  # a new start: its bias error is its own
         self._base = (self.T_odom_body @ invert_transform(T_world_body), carried)
 
     def reached(self, T_key, T, cov_rel):

@@ -77,7 +77,9 @@ class SlidingWindowSmoother:
         self.pim_params = preintegration_params(config.imu, config.extrinsics.T_body_imu)
         self._smoother = None
         self._last = None
-        self._odom = OdomChain()  # survives resets: odom continues where it was
+        # survives resets: odom continues where it was. Bias errors correlate over the lag:
+        # a window's bias is mostly its own measurements' (backend.odom)
+        self._odom = OdomChain(bias_correlation_s=self.backend.lag_s)
         # the ISAM2 update's own time, apart from the Python around it (the caller's
         # 'smoother' stage): the one figure GTSAM's settings and the window size move; and
         # the two largest parts of that Python: the landmark factors, the read-back
@@ -405,14 +407,15 @@ class SlidingWindowSmoother:
         sm = self._smoother
         pose = sm.calculateEstimatePose3(X(index))
         previous, joint, self._velocity_cov = self._increment(index, self._last)
-        self._advance_odom(previous, pose, joint)
+        dt_s = 0.0 if self._last is None else (t_ns - self._last.t_ns) * 1e-9
+        self._advance_odom(previous, pose, joint, dt_s)
         velocity = sm.calculateEstimateVector(V(index))
         bias = sm.calculateEstimateConstantBias(B(index))
-        # X(k)'s marginal is the joint's lower block: one covariance query less a keyframe
+        # X(k)'s marginal is a block of the joint: one covariance query less a keyframe
         self._last = Keyframe(index, t_ns, gtsam.NavState(pose, velocity), bias,
-                              joint[6:, 6:].copy())
+                              joint[6:12, 6:12].copy())
 
-    def _advance_odom(self, previous, pose, joint):
+    def _advance_odom(self, previous, pose, joint, dt_s):
         """
         Move the odom pose by the newest motion X(k-1) -> X(k), as the current solution sees it.
 
@@ -421,18 +424,19 @@ class SlidingWindowSmoother:
         """
         if self._last is None and self._odom.T_odom_body is not None:
             return  # a fresh start: hold the odom pose, then follow from here
-        self._odom.advance(previous, pose.matrix(), joint)
+        self._odom.advance(previous, pose.matrix(), joint, dt_s)
 
     def _increment(self, index, last):
         """
-        Return X(k-1)'s pose, the 12x12 joint covariance of X(k-1), X(k) and V(k)'s (3x3).
+        Return X(k-1)'s pose, the joint covariance of X(k-1), X(k), B(k) and V(k)'s (3x3).
 
-        Poses in the body tangent. One joint query for all three, not a second one for V(k).
+        Poses in the body tangent; the joint is 12x12 without B(k) where X(k-1) is not in the
+        window. One joint query for all, not a second one for V(k).
         """
         sm, new = self._smoother, X(index)
         if last is not None and last.index == index - 1:
             try:
-                keys = (X(index - 1), new)
+                keys = (X(index - 1), new, B(index))
                 joint = sm.getISAM2().jointMarginalCovariance([*keys, V(index)])
                 return (sm.calculateEstimatePose3(keys[0]).matrix(),
                         np.block([[joint.at(a, b) for b in keys] for a in keys]),

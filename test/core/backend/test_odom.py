@@ -35,7 +35,7 @@ def joint(yaw_sigma_prev, yaw_sigma_new, correlation=0.0):
 
 
 def chained(steps, correlation=0.0):
-    chain = OdomChain()
+    chain = OdomChain(bias_correlation_s=1.5)
     chain.advance(None, pose(0, 0), joint(0, STEP_YAW_SIGMA))
     chain.rebase(pose(0, 0))
     for k in range(1, steps + 1):
@@ -72,3 +72,33 @@ def test_a_pose_between_keyframes_adds_its_motion_and_a_new_world_carries_the_er
     after = chain.keyframe_covariance(pose(0, 0), np.eye(6) * 1e-6)
     assert np.all(np.diag(after)[:3] >= np.diag(before)[:3])
     assert after[5, 5] == pytest.approx(before[5, 5], rel=1e-9)
+
+
+def with_bias(turn_sigma, bias_sigma, explained):
+    """18x18: two level poses and the new bias; the new heading correlates with the gyro z bias."""
+    cov = np.eye(18) * 1e-4
+    cov[:12, :12] = joint(0.0, turn_sigma)
+    cov[17, 17] = bias_sigma ** 2
+    cov[8, 17] = cov[17, 8] = explained * bias_sigma  # explained: sigma of the turn it explains
+    return cov
+
+
+@pytest.mark.parametrize('tau_s', [1e9, 0.3])
+def test_the_bias_explained_part_of_each_turn_correlates_with_the_turns_before(tau_s):
+    turn, bias, explained, dt, steps = 1e-3, 2e-4, 4e-4, 0.1, 20
+    chain = OdomChain(bias_correlation_s=tau_s)
+    chain.advance(None, pose(0, 0), with_bias(turn, bias, explained))
+    chain.rebase(pose(0, 0))
+    for k in range(1, steps + 1):
+        chain.advance(pose(k - 1, 0), pose(k, 0), with_bias(turn, bias, explained), dt)
+    yaw_var = chain.keyframe_covariance(pose(steps, 0), np.eye(6) * 1e-4)[5, 5]
+    # the turns' own variances, and twice each pair's covariance through the bias
+    lags = np.subtract.outer(np.arange(steps), np.arange(steps))
+    pairs = np.exp(-dt * lags[lags > 0] / tau_s).sum()
+    assert yaw_var == pytest.approx(steps * turn ** 2 + 2 * explained ** 2 * pairs, rel=1e-9)
+    # a new start's bias error is its own: the sum starts again
+    chain.rebase(pose(0, 0))
+    before = chain.keyframe_covariance(pose(0, 0), np.eye(6) * 1e-4)[5, 5]
+    chain.advance(pose(0, 0), pose(1, 0), with_bias(turn, bias, explained), dt)
+    after = chain.keyframe_covariance(pose(1, 0), np.eye(6) * 1e-4)[5, 5]
+    assert after - before == pytest.approx(turn ** 2, rel=1e-9)

@@ -149,8 +149,10 @@ def test_odom_covariance_is_consistent_and_survives_a_reset(config, drive):
     ref = Trajectory(np.stack([drive.truth[t] for t in stamps]), stamps)
     result = nees(est, [states[t].odom_covariance_ros for t in stamps], ref, 1000).summary()
     assert 1.0 < result['nees_position_mean'] < 9.0, result
-    # the heading's variance is chained (measured 4.3; the estimate's plus the offset gave 0.25)
-    assert 1.0 < result['nees_yaw_mean'] < 9.0, result
+    # the heading's variance is chained, the bias-explained parts of its turns correlated
+    # (measured 1.02; 4.3 as a random walk alone, 0.25 the estimate's plus the offset). One
+    # dof: a consistent heading gives 1, and half of that is still within reason
+    assert 0.5 < result['nees_yaw_mean'] < 9.0, result
     before = max(t for t in stamps if t < reset_at)
     after = min(t for t in stamps if t > reset_at)
     variance = {t: np.trace(states[t].odom_covariance_ros[:3, :3]) for t in (before, after)}
