@@ -22,7 +22,7 @@ the path) and the mean NEES of the published odometry (`fused_odom`) against gro
 aligned at the first pose (goal: between 1 and 9, a consistent estimator gives 3 for position
 and 1 for yaw), and plots each run's position error with its 3-sigma bound
 (OUT/[seed<N>_]<condition>_<front end>_<cameras>.png). With several seeds it also prints the
-median and worst ATE of each row over them and plots every run's ATE
+median and worst ATE and the mean NEES of each row over them and plots every run's ATE
 (OUT/ate_over_seeds.png); the rows go to OUT/consistency.json.
 
 A single run's ATE moves a lot for small changes of the method (README: a 1 % change of one
@@ -158,19 +158,22 @@ def run_row(bag, seed, condition, frontend, cameras, config, out):
 
 
 def summarise(rows, out):
-    """Print each (condition, front end, cameras) row's median and worst ATE over the seeds."""
+    """Print each (condition, front end, cameras) row over the seeds: ATE, mean NEES."""
     groups = {}
     for row in rows:
-        key = (row['condition'], row['frontend'], row['cameras'])
-        groups.setdefault(key, []).append(row.get('ate_pct', np.nan))
+        groups.setdefault((row['condition'], row['frontend'], row['cameras']), []).append(row)
     print(f'over seeds: {"condition":<9} {"front end":<10} {"cameras":<7} median ATE %  '
-          'worst ATE %  runs')
-    for (condition, frontend, cameras), ate in groups.items():
-        ate = np.asarray(ate, float)
+          'worst ATE %  mean NEES pos  mean NEES yaw  runs')
+    ates = {}
+    for (condition, frontend, cameras), group in groups.items():
+        ate, position, yaw = (np.array([r.get(k, np.nan) for r in group], float)
+                              for k in ('ate_pct', 'nees_position', 'nees_yaw'))
+        ates[condition, frontend, cameras] = ate
         worst = np.nan if np.isnan(ate).any() else ate.max()  # a failed run is the worst
         print(f'{"":12}{condition:<9} {frontend:<10} {cameras:<7} {np.nanmedian(ate):12.2f} '
-              f'{worst:12.2f} {len(ate):5d}')
-    plot_over_seeds(groups, out / 'ate_over_seeds.png')
+              f'{worst:12.2f} {np.nanmean(position):14.2f} {np.nanmean(yaw):14.2f} '
+              f'{len(ate):5d}')
+    plot_over_seeds(ates, out / 'ate_over_seeds.png')
 
 
 def plot_over_seeds(groups, path):
