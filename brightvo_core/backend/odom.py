@@ -36,9 +36,8 @@ day and night (the IMU's, not the camera's). So the part of each turn error that
 explains is taken as correlated with that of the increments before, decaying over the
 smoother's lag (each window's bias is mostly its own measurements'): a Gauss-Markov cross
 term. Mean yaw NEES over the 60 s drives, random walk -> with the cross term (session 24):
-one camera day / night (seeds 1-8) 10.9 / 10.1 -> 4.4 / 4.0, dusk (seeds 1-4) 3.2 -> 1.3;
-stereo 6.9 / 7.0 -> 3.1 / 3.0, dusk 3.0 -> 1.3; the worst drive (seed 5, one camera by
-day) 35 -> 14.
+seeds 1-8, one camera day / dusk / night 10.9 / 9.9 / 10.1 -> 4.4 / 4.0 / 4.0, stereo 6.9
+/ 8.9 / 7.0 -> 3.1 / 3.9 / 3.0; the worst drive (seed 5, one camera by day) 35 -> 14.
 """
 import math
 
