@@ -95,10 +95,11 @@ class OdomChain:
 
     def _bias_cross(self, j, joint_cov, R_world_body, dt_s):
         """
-        Return the covariance of this turn's error with the earlier ones' through the bias.
+        Return what the shared bias adds to the chain's variance (twice a covariance).
 
-        The part of the turn error that the gyro bias about the vertical explains (its
-        regression on that bias, in sigmas of it) is correlated with the earlier parts by
+        That is twice this turn's covariance with the earlier turns through the bias. The
+        part of the turn error that the gyro bias about the vertical explains (its regression
+        on that bias, in sigmas of it) is correlated with the earlier parts by
         exp(-dt / bias_correlation_s); its own variance is already in the turn's.
         """
         decay = math.exp(-dt_s / self._tau_s) if self._tau_s > 0 else 0.0
