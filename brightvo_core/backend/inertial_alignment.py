@@ -72,7 +72,7 @@ _RETRY_S = 0.5              # between tries: each costs a few tenths of a second
 # between tries a while after the pipeline gave up and started rough: a cruise may not solve
 # for minutes, and tries every _RETRY_S would take up to a core for as long. Not at once:
 # the 60 s drives' four give-ups solved 3-5 s later, and tries every 2 s from the give-up
-# on came 1-2 s later and left 5-41 % more ATE (session 24)
+# on solved 1.5-3.5 s later still and left 5-55 % more ATE (session 24)
 _SLOW_RETRY_S = 2.0
 _SOLVED_FRAMES = 20
 _START_TILT_SIGMA_RAD = 0.3
