@@ -294,10 +294,8 @@ class VioPipeline:
     def _aligned_start(self, previous, frame):
         """Return the first states by the alignment: [] while it waits, None if it gave up."""
         aligned = self._align(previous, frame)
-        if aligned is not None:
-            self._aligner.clear()
-            self._realigning = False  # solved before a rough start could begin
-            return [self._seed(frame, aligned, 'aligned')]
+        if aligned is not None:  # (the fused mode may not have begun a rough start yet)
+            return [self._aligned_seed(frame, aligned, 'aligned')]
         if self._aligner.waited_s < self.config.backend.vi_align_max_wait_s:
             return []
         if not self._realigning:  # once: the fused mode may wait for a pair to start from
@@ -320,10 +318,14 @@ class VioPipeline:
         aligned = self._align(previous, frame)
         if aligned is None:
             return None
-        self._realigning = False
-        self._aligner.clear()
         self.counters['rough starts replaced'] += 1
-        return self._seed(frame, aligned, 'aligned, in place of the rough')
+        return self._aligned_seed(frame, aligned, 'aligned, in place of the rough')
+
+    def _aligned_seed(self, frame, init, kind):
+        """Seed from the alignment's InitialState: the aligner is done, and any rough start."""
+        self._aligner.clear()
+        self._realigning = False
+        return self._seed(frame, init, kind)
 
     def _seed(self, frame, init, kind):
         """Start the smoother at a frame from an InitialState; returns the first estimate."""

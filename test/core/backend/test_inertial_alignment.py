@@ -206,7 +206,7 @@ def test_an_alignment_that_waits_too_long_gives_way_to_the_rough_start(tmp_path)
     assert result.counters.get('alignments', 0) == 0
     assert len(result.states) > 30  # of the 50 frames after the cut
     # it goes on trying, every 2 s from 0.5 s after the give-up: at 1, 3 and 5 s of the
-    # 5 s left (tries every 0.5 s, as before the give-up, made 9)
+    # 5 s left (tries every 0.5 s, as before the give-up, made 8; measured, session 24)
     assert 2 <= result.timings['alignment']['n'] <= 3
 
 
@@ -214,7 +214,7 @@ def test_the_alignment_goes_on_after_a_rough_start_and_replaces_it(tmp_path):
     """
     Replace a rough start by the alignment that goes on: its speed is right for 3 s.
 
-    Given up after 0.5 s, the day bag cut 6 s in starts rough (1 m/s against 6.3), and the
+    Given up after 0.5 s, the day bag cut 6 s in starts rough (at 0 m/s against 6.3), and the
     alignment, still trying (every 2 s from 0.5 s after the give-up), replaces it 5.1 s after
     the cut at 6.65 m/s against 6.33 (measured; 3 s after with tries every 0.5 s). Before,
     the rough start stayed: on the 60 s night drive of seed 3 cut 5 s in, the speed ran to
