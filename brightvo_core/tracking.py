@@ -81,6 +81,21 @@ class TrackerConfig:
     # rain 0.108 / 0.172 -> 0.102 / 0.143 (seeds 1-4); real KITTI 01 head 1.95 -> 1.70 m,
     # EuRoC 3.8 -> 3.8 mm; one camera's tracks day 0.59 / 3.39 -> 0.46 / 2.06
     lk_window_px: int = 15
+    # the contrast stretch the tracker works on (ImageEnhancer): 'clahe', 'global', or None:
+    # 'global' with a right camera, 'clahe' with one. With two cameras CLAHE's drag
+    # (ImageEnhancer) showed as a slow speed at night: the median ratio of estimated to true
+    # speed above 3 m/s was 0.990-0.999 by night against 0.998-1.002 by day (seeds 1-8). On
+    # the global one (session 25, 60 s drives, stereo + IMU, ATE % median / worst over seeds
+    # 1-8): night 0.170 / 0.302 -> 0.126 / 0.191, dusk 0.113 / 0.179 -> 0.068 / 0.138, rain
+    # 0.115 / 0.195 -> 0.097 / 0.212, day 0.054 / 0.113 -> 0.060 / 0.120; real KITTI 01 head
+    # 1.596 -> 1.619 m, EuRoC 3.78 -> 3.94 mm; hybrid at midnight (seeds 1-2) 4.25 / 0.95 ->
+    # 4.10 / 1.13 %. Only the freshest tracks gain: against the true geometry the global one
+    # drags tracks one frame old less at night, older ones no less, and by day it tracks
+    # worse (test_tracking.py). With one camera it was worse: median over seeds 1-8 night
+    # 0.546 -> 0.941 % (7 of 8 seeds), day 0.458 -> 0.608; CLAHE with 4x4 tiles or one tile,
+    # or corners found on CLAHE's image and tracked on the global one, did not beat CLAHE
+    # with one camera either
+    enhancement: str | None = None
 
 
 def darkness(image, dark_level):
@@ -90,22 +105,24 @@ def darkness(image, dark_level):
 
 class ImageEnhancer:
     """
-    Grey uint8 with local contrast: CLAHE after a light blur.
+    Grey uint8 with its contrast stretched after a light blur: CLAHE, or one global mapping.
 
-    Low light: CLAHE lifts the dark scene's texture so corners exist to track; the blur keeps it
-    from amplifying sensor noise into corners.
+    Low light: the stretch lifts the dark scene's texture so corners exist to track; the blur
+    keeps it from amplifying sensor noise into corners.
 
-    CLAHE's mapping is fixed to the image's tiles, so it pulls KLT's tracks towards standing
-    still (session 22, `benchmarks/track_accuracy.py`, seed 8 at 9.5 m/s, tracks one frame
-    old, median error along the ray from the image centre: night -0.55 px on CLAHE's image
-    against -0.22 px on the blurred grey, day -0.11 / -0.05). KLT on the blurred grey, corners
-    still found on CLAHE's, helped the 60 s drives at dusk and in rain (ATE summed over seeds
-    1-4 -32 / -10 %) but not at night (median of 8 0.170 -> 0.213 %) or on the real KITTI 01
-    head (1.70 -> 1.93 m), so it is not taken.
+    CLAHE (``local``) maps each of its tiles by that tile's histogram, so the same grey becomes
+    another value a few pixels on, and that mapping is fixed to the image, not to the scene: it
+    pulls KLT's tracks towards standing still (session 22, `benchmarks/track_accuracy.py`, seed
+    8 at 9.5 m/s, tracks one frame old, median error along the ray from the image centre: night
+    -0.55 px on CLAHE's image against -0.22 px on the blurred grey, day -0.11 / -0.05). A
+    global histogram equalisation (not ``local``) is one mapping for the whole image; it
+    stretches a dark image as much. Which one a FeatureTracker uses: ``TrackerConfig``'s
+    ``enhancement``. (Session 22: KLT on the blurred grey, corners found on CLAHE's image,
+    helped dusk and rain but not night or the real KITTI 01 head.)
     """
 
-    def __init__(self):
-        self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8))
+    def __init__(self, local=True):
+        self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8)) if local else None
 
     def __call__(self, image):
         grey = image
@@ -113,7 +130,10 @@ class ImageEnhancer:
             grey = cv2.cvtColor(grey, cv2.COLOR_RGB2GRAY)
         if grey.dtype != np.uint8:
             grey = (grey >> 8).astype(np.uint8)
-        return self._clahe.apply(cv2.GaussianBlur(grey, (3, 3), 0))
+        blurred = cv2.GaussianBlur(grey, (3, 3), 0)
+        if self._clahe is None:
+            return cv2.equalizeHist(blurred)
+        return self._clahe.apply(blurred)
 
 
 @dataclass(frozen=True)
@@ -146,7 +166,8 @@ class FeatureTracker:
         self.right_camera = right_camera
         self.config = config or TrackerConfig()
         self.dark_level = dark_level
-        self._enhance = ImageEnhancer()
+        self.enhancement = self._enhancement()  # 'clahe' or 'global'
+        self._enhance = ImageEnhancer(local=self.enhancement == 'clahe')
         self._image = None     # enhanced previous left image
         self._raw = np.zeros((0, 2), np.float32)
         self._ids = np.zeros(0, np.int64)
@@ -154,6 +175,15 @@ class FeatureTracker:
         self._next_id = 0
         self.counters = {'detected': 0, 'lost': 0, 'forward-backward': 0, 'epipolar': 0,
                          'stereo matched': 0}
+
+    def _enhancement(self):
+        """Return the contrast stretch to track on: the config's, else by the camera count."""
+        chosen = self.config.enhancement
+        if chosen is None:
+            return 'clahe' if self.right_camera is None else 'global'
+        if chosen not in ('clahe', 'global'):
+            raise ValueError(f"TrackerConfig.enhancement {chosen!r}: 'clahe', 'global' or None")
+        return chosen
 
     def reset(self):
         """Forget the live tracks (the next frame starts new ones; ids keep increasing)."""

@@ -283,6 +283,28 @@ def test_the_pipeline_hands_the_tracks_the_gyros_turn_of_the_camera():
     assert max(errors) < 0.002 and max(angles) > 0.04, (max(errors), max(angles))
 
 
+def seed_8_at_speed(condition):
+    """Seed 8's 60 s drive, frames 160-199 (9.5 m/s), with the true depth of each pixel."""
+    from brightvo_core.datasets.simulator.sequence import frames_with_depth, SimulationSpec
+
+    spec = SimulationSpec(condition, 60.0, 8, 0.5)
+    return spec.intrinsics, list(frames_with_depth(spec, 160, 40))
+
+
+def errors_against_truth(frames, **config):
+    """Track ``frames`` (from seed_8_at_speed) with these TrackerConfig fields; the errors."""
+    import dataclasses
+
+    from brightvo_core.camera import Camera
+    from brightvo_core.datasets.simulator.render import PIXEL_CENTRE
+    from brightvo_core.evaluation.track_accuracy import track_errors
+
+    intrinsics, frames = frames
+    tracker = FeatureTracker(Camera(intrinsics),
+                             config=dataclasses.replace(TrackerConfig(), **config))
+    return track_errors(tracker, frames, intrinsics.K, PIXEL_CENTRE)
+
+
 def test_tracks_do_not_lag_behind_looming_texture_at_speed():
     """
     Against the simulator's true geometry, a day drive at 9.5 m/s (seed 8, frames 160-199).
@@ -292,20 +314,10 @@ def test_tracks_do_not_lag_behind_looming_texture_at_speed():
     -0.95 px with a 31 px window, -0.41 px with 21, -0.20 px with the default 15): a flow
     too short, which one camera read as a slower car. TrackerConfig.lk_window_px says more.
     """
-    import dataclasses
-
-    from brightvo_core.camera import Camera
-    from brightvo_core.datasets.simulator.render import PIXEL_CENTRE
-    from brightvo_core.datasets.simulator.sequence import frames_with_depth, SimulationSpec
-    from brightvo_core.evaluation.track_accuracy import track_errors
-
-    spec = SimulationSpec('day', 60.0, 8, 0.5)
-    frames = list(frames_with_depth(spec, 160, 40))
+    frames = seed_8_at_speed('day')
 
     def lag(window):
-        config = dataclasses.replace(TrackerConfig(), lk_window_px=window)
-        errors = track_errors(FeatureTracker(Camera(spec.intrinsics), config=config), frames,
-                              spec.intrinsics.K, PIXEL_CENTRE)
+        errors = errors_against_truth(frames, lk_window_px=window)
         aged = (errors.ages >= 2) & (errors.ages < 16)
         assert aged.sum() > 500
         return (float(np.median(errors.radial_px[aged])),
@@ -315,3 +327,53 @@ def test_tracks_do_not_lag_behind_looming_texture_at_speed():
     assert default > -0.3, default
     assert wide < -0.6, wide  # the check sees a lag where there is one
     assert default_error < wide_error, (default_error, wide_error)
+
+
+def test_at_night_the_global_stretch_drags_fresh_tracks_less_than_clahe():
+    """
+    Against the simulator's true geometry, the night drive at 9.5 m/s (seed 8, frames 160-199).
+
+    CLAHE maps each tile by its own histogram, a mapping fixed to the image while the scene
+    moves through it: the tracks one frame old fall short along the ray from the image centre
+    (measured: median -0.49 px on CLAHE's image, -0.27 px on the global equalisation). Tracks
+    2-15 frames old are no better on the global one (-0.84 / -0.80 px, and 1.8 / 2.1 px of
+    error), and by day it is worse (-0.10 / -0.19 px): TrackerConfig.enhancement says what
+    the ATE made of it.
+    """
+    frames = seed_8_at_speed('night')
+
+    def lag(enhancement):
+        errors = errors_against_truth(frames, enhancement=enhancement)
+        fresh = errors.ages == 1
+        assert fresh.sum() > 400
+        return float(np.median(errors.radial_px[fresh]))
+
+    clahe, global_ = lag('clahe'), lag('global')
+    assert clahe < -0.4, clahe
+    assert global_ > -0.35, global_
+
+
+def test_the_global_stretch_is_one_mapping_and_two_cameras_track_on_it():
+    from brightvo_core.camera import Camera
+    from brightvo_core.tracking import ImageEnhancer
+    from brightvo_core.types import CameraIntrinsics
+    import cv2
+
+    rng = np.random.default_rng(4)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (120, 160)), (0, 0), 2)
+    image = np.clip(texture * np.linspace(0.2, 1.0, 160), 0, 255).astype(np.uint8)
+    blurred = cv2.GaussianBlur(image, (3, 3), 0)
+
+    def values_per_grey(enhanced):
+        return max(len(np.unique(enhanced[blurred == g])) for g in np.unique(blurred))
+
+    assert values_per_grey(ImageEnhancer(local=False)(image)) == 1
+    assert values_per_grey(ImageEnhancer()(image)) > 5  # CLAHE: by where the grey lies
+
+    camera = Camera(CameraIntrinsics(160, 120, 100.0, 100.0, 80.0, 60.0))
+    assert FeatureTracker(camera).enhancement == 'clahe'
+    assert FeatureTracker(camera, camera).enhancement == 'global'
+    assert FeatureTracker(camera, camera, TrackerConfig(enhancement='clahe')).enhancement \
+        == 'clahe'
+    with pytest.raises(ValueError, match='enhancement'):
+        FeatureTracker(camera, config=TrackerConfig(enhancement='gamma'))
