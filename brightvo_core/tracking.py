@@ -31,6 +31,7 @@ back end's projection factors use.
 from dataclasses import dataclass, field
 
 from brightvo_core.camera import Camera
+from brightvo_core.errors import ConfigError
 import cv2
 import numpy as np
 
@@ -115,10 +116,11 @@ class ImageEnhancer:
     pulls KLT's tracks towards standing still (session 22, `benchmarks/track_accuracy.py`, seed
     8 at 9.5 m/s, tracks one frame old, median error along the ray from the image centre: night
     -0.55 px on CLAHE's image against -0.22 px on the blurred grey, day -0.11 / -0.05). A
-    global histogram equalisation (not ``local``) is one mapping for the whole image; it
-    stretches a dark image as much. Which one a FeatureTracker uses: ``TrackerConfig``'s
-    ``enhancement``. (Session 22: KLT on the blurred grey, corners found on CLAHE's image,
-    helped dusk and rain but not night or the real KITTI 01 head.)
+    global histogram equalisation (not ``local``) is one mapping for the whole image, and it
+    lifts a dark image's contrast as well. A FeatureTracker takes the one its
+    ``TrackerConfig.enhancement`` says; the stereo front end the global one. (Session 22:
+    KLT on the blurred grey, corners found on CLAHE's image, helped dusk and rain but not
+    night or the real KITTI 01 head.)
     """
 
     def __init__(self, local=True):
@@ -182,7 +184,7 @@ class FeatureTracker:
         if chosen is None:
             return 'clahe' if self.right_camera is None else 'global'
         if chosen not in ('clahe', 'global'):
-            raise ValueError(f"TrackerConfig.enhancement {chosen!r}: 'clahe', 'global' or None")
+            raise ConfigError(f"TrackerConfig.enhancement {chosen!r}: 'clahe', 'global' or None")
         return chosen
 
     def reset(self):

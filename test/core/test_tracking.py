@@ -355,6 +355,7 @@ def test_at_night_the_global_stretch_drags_fresh_tracks_less_than_clahe():
 
 def test_the_global_stretch_is_one_mapping_and_two_cameras_track_on_it():
     from brightvo_core.camera import Camera
+    from brightvo_core.errors import ConfigError
     from brightvo_core.tracking import ImageEnhancer
     from brightvo_core.types import CameraIntrinsics
     import cv2
@@ -375,5 +376,5 @@ def test_the_global_stretch_is_one_mapping_and_two_cameras_track_on_it():
     assert FeatureTracker(camera, camera).enhancement == 'global'
     assert FeatureTracker(camera, camera, TrackerConfig(enhancement='clahe')).enhancement \
         == 'clahe'
-    with pytest.raises(ValueError, match='enhancement'):
+    with pytest.raises(ConfigError, match='enhancement'):
         FeatureTracker(camera, config=TrackerConfig(enhancement='gamma'))
