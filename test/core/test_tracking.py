@@ -291,15 +291,15 @@ def seed_8_at_speed(condition):
     return spec.intrinsics, list(frames_with_depth(spec, 160, 40))
 
 
-def errors_against_truth(frames, **config):
-    """Track ``frames`` (from seed_8_at_speed) with these TrackerConfig fields; the errors."""
+def errors_against_truth(drive, **config):
+    """Track ``drive`` (from seed_8_at_speed) with these TrackerConfig fields; the errors."""
     import dataclasses
 
     from brightvo_core.camera import Camera
     from brightvo_core.datasets.simulator.render import PIXEL_CENTRE
     from brightvo_core.evaluation.track_accuracy import track_errors
 
-    intrinsics, frames = frames
+    intrinsics, frames = drive
     tracker = FeatureTracker(Camera(intrinsics),
                              config=dataclasses.replace(TrackerConfig(), **config))
     return track_errors(tracker, frames, intrinsics.K, PIXEL_CENTRE)
@@ -314,10 +314,10 @@ def test_tracks_do_not_lag_behind_looming_texture_at_speed():
     -0.95 px with a 31 px window, -0.41 px with 21, -0.20 px with the default 15): a flow
     too short, which one camera read as a slower car. TrackerConfig.lk_window_px says more.
     """
-    frames = seed_8_at_speed('day')
+    drive = seed_8_at_speed('day')
 
     def lag(window):
-        errors = errors_against_truth(frames, lk_window_px=window)
+        errors = errors_against_truth(drive, lk_window_px=window)
         aged = (errors.ages >= 2) & (errors.ages < 16)
         assert aged.sum() > 500
         return (float(np.median(errors.radial_px[aged])),
@@ -340,10 +340,10 @@ def test_at_night_the_global_stretch_drags_fresh_tracks_less_than_clahe():
     error), and by day it is worse (-0.10 / -0.19 px): TrackerConfig.enhancement says what
     the ATE made of it.
     """
-    frames = seed_8_at_speed('night')
+    drive = seed_8_at_speed('night')
 
     def lag(enhancement):
-        errors = errors_against_truth(frames, enhancement=enhancement)
+        errors = errors_against_truth(drive, enhancement=enhancement)
         fresh = errors.ages == 1
         assert fresh.sum() > 400
         return float(np.median(errors.radial_px[fresh]))
