@@ -99,6 +99,15 @@ class TrackerConfig:
     enhancement: str | None = None
 
 
+def default_enhancement(stereo):
+    """
+    Return the contrast stretch to track on: 'global' for a stereo rig, 'clahe' for one camera.
+
+    TrackerConfig.enhancement says why; the classical front ends follow the same rule.
+    """
+    return 'global' if stereo else 'clahe'
+
+
 def darkness(image, dark_level):
     """Return how much darker than ``dark_level`` the image's mean is (>= 1; noise grows)."""
     return max(1.0, dark_level / max(float(image.mean()), 1.0))
@@ -118,9 +127,9 @@ class ImageEnhancer:
     -0.55 px on CLAHE's image against -0.22 px on the blurred grey, day -0.11 / -0.05). A
     global histogram equalisation (not ``local``) is one mapping for the whole image, and it
     lifts a dark image's contrast as well. A FeatureTracker takes the one its
-    ``TrackerConfig.enhancement`` says; the stereo front end the global one. (Session 22:
-    KLT on the blurred grey, corners found on CLAHE's image, helped dusk and rain but not
-    night or the real KITTI 01 head.)
+    ``TrackerConfig.enhancement`` says, the classical front ends ``default_enhancement``'s.
+    (Session 22: KLT on the blurred grey, corners found on CLAHE's image, helped dusk and rain
+    but not night or the real KITTI 01 head.)
     """
 
     def __init__(self, local=True):
@@ -182,7 +191,7 @@ class FeatureTracker:
         """Return the contrast stretch to track on: the config's, else by the camera count."""
         chosen = self.config.enhancement
         if chosen is None:
-            return 'clahe' if self.right_camera is None else 'global'
+            return default_enhancement(self.right_camera is not None)
         if chosen not in ('clahe', 'global'):
             raise ConfigError(f"TrackerConfig.enhancement {chosen!r}: 'clahe', 'global' or None")
         return chosen

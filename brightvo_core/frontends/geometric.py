@@ -29,7 +29,7 @@ import logging
 
 from brightvo_core.camera import Camera
 from brightvo_core.geometry import invert_transform, make_transform, so3_exp, so3_log
-from brightvo_core.tracking import darkness, ImageEnhancer
+from brightvo_core.tracking import darkness, default_enhancement, ImageEnhancer
 from brightvo_core.types import RelativePose
 import cv2
 import numpy as np
@@ -70,7 +70,11 @@ class GeometricFrontend:
         self.K = self.camera.K
         self.fx = self.camera.fx
         self.config = config or GeometricConfig()
-        self._enhance = ImageEnhancer()
+        # a stereo rig's on one global mapping, as the feature tracker's: CLAHE's tiles drag
+        # KLT. Session 25, StereoFrontend + IMU, 60 s drives, seeds 1-8, ATE % median / worst:
+        # night 0.539 / 0.651 -> 0.430 / 0.640, dusk 0.375 / 0.497 -> 0.311 / 0.386, day 0.116
+        # / 0.257 -> 0.132 / 0.193
+        self._enhance = ImageEnhancer(local=default_enhancement(self.stereo) == 'clahe')
         self._cache = None  # (t_ns, enhanced image) of the last current frame
         self.counters = {'no features': 0, 'too few inliers': 0, 'no parallax': 0,
                          'degenerate': 0}

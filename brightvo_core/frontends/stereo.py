@@ -29,7 +29,6 @@ from brightvo_core.camera import points_from_disparity, stereo_cameras
 from brightvo_core.errors import DatasetError
 from brightvo_core.frontends.geometric import GeometricConfig, GeometricFrontend
 from brightvo_core.geometry import invert_transform, make_transform
-from brightvo_core.tracking import ImageEnhancer
 from brightvo_core.types import RelativePose
 import cv2
 import numpy as np
@@ -56,11 +55,6 @@ class StereoFrontend(GeometricFrontend):
         # simulated day and night drives the errors were 0.3-0.6 mrad per frame pair
         super().__init__(left, config or GeometricConfig(rotation_sigma_rad=0.001),
                          camera=cameras[0])
-        # one mapping for the whole image, as the feature tracker's with two cameras
-        # (TrackerConfig.enhancement): CLAHE's tiles drag KLT. 60 s drives, seeds 1-8, ATE %
-        # median / worst, stereo + IMU: night 0.539 / 0.651 -> 0.430 / 0.640, dusk 0.375 /
-        # 0.497 -> 0.311 / 0.386, day 0.116 / 0.257 -> 0.132 / 0.193 (session 25)
-        self._enhance = ImageEnhancer(local=False)
         self.right_camera = cameras[1]
         self.baseline_m = cameras[2]
         self.translation_sigma_m = translation_sigma_m
