@@ -51,8 +51,12 @@ odometry ATE from 0.36 / 0.60 / 0.88 m to 0.27 / 0.43 / 0.75 m and the yaw NEES 
 0.16 / 0.03 to 0.31 / 0.30 / 0.29 (1 is consistent; still too cautious), position NEES 3.9 /
 3.8 / 3.3 -> 3.9 / 5.3 / 5.3.
 
-A monocular point still drops its old observations and lives on with the rest: marginalised,
-a depth from a degree or two of parallax locked into the prior (``leaving``).
+A monocular point drops its old observations and lives on with the rest, unless it is seen
+under a wide angle: then its old observations are folded in like a stereo point's and leave
+with their keyframes, while the point goes on (``leaving``, ``mono_fold_parallax_rad``).
+Marginalised at any angle, a depth from a degree or two of parallax locked into the prior;
+dropped at every angle, nothing one camera saw ever reached the prior, which then held the
+IMU alone, and the scale rested on the last second of tracks.
 """
 
 from dataclasses import dataclass
@@ -128,6 +132,23 @@ class LandmarkConfig:
     # 0.72 m, 3.7 / 5.5 / 5.6 | 0.2 / 0.2 / 0.3; 1000: 0.20 / 0.39 / 0.68 m, 3.0 / 3.3 / 2.8 |
     # 0.1 / 0.1 / 0.04. 4 is the least inflation whose position NEES stays below 9
     fold_sigma_scale: float = 4.0
+    # a monocular point whose rays, from its oldest leaving observation and from its newest,
+    # meet at this angle or more folds its leaving observations into the prior (as a stereo
+    # point's, ``fold_sigma_scale``) and lives on; below it they are dropped (0: fold every
+    # one's; a large value: drop every one's, as before session 26).
+    # Dropped, they left the prior the IMU alone: one camera's scale held for the second of
+    # tracks in the window, and while the car cruised it wandered with the accelerometer
+    # bias and the tilt (speed 0.89-1.54 of the truth in 5 s, day seed 2). Session 26, 60 s
+    # drives, one camera + IMU, ATE % median / mean / worst over seeds 1-8, all dropped ->
+    # 0.05 / 0.1 rad: day 0.458 / 0.733 / 2.09 -> 0.228 / 0.307 / 0.691 / 0.261 / 0.332 /
+    # 0.862, night 0.546 / 0.811 / 2.19 -> 0.227 / 0.454 / 1.30 / 0.167 / 0.379 / 1.58;
+    # position NEES day 3.3 -> 7.1 / 4.8, night 3.2 -> 6.0 / 5.7; held-out day seeds 9-16 at
+    # 0.1: 1.05 / 1.18 / 2.18 -> 0.37 / 0.44 / 0.98. Every point retired as a stereo one
+    # was far worse (session 25: day 3.1, night 6.1 % median, NEES in the hundreds), and
+    # every one folded (0, session 17) broke a start from rest (README). The risk is a bias the
+    # tracks share: remembered, it builds up while nothing else measures the scale (rain,
+    # where tracks lag towards the image centre: seed 8 ran off to 10 %, README)
+    mono_fold_parallax_rad: float = 0.1
     # the pixel sigma is calibrated online from the newest keyframe's reprojection residuals
     # after each update (``LandmarkWindow._calibrate``), over this many (per axis, frames at
     # full light); 0: fixed at pixel_sigma_px. It settles at 0.25-0.32 px by day in the
@@ -203,6 +224,7 @@ class LandmarkWindow:
         self._ended = set()   # track ids gated out: never used again
         self._keyframes = 0   # keyframes observed since the window started (Tukey after some)
         self._newest = None   # (keyframe, [(track id, u, v)]) of its observations at full light
+        self._centres = {}    # keyframe -> its camera's world position when observed
 
     def __len__(self):
         """Return the number of live points."""
@@ -228,6 +250,7 @@ class LandmarkWindow:
             oldest = int(tracked.ids.min())  # ids only grow: an older one never comes back
             self._ended = {i for i in self._ended if i >= oldest}
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
+        self._centres[index] = T_world_cam.translation()
         sigma = self.pixel_sigma_px * tracked.darkness
         settled = self._keyframes > self.config.tukey_after_keyframes
         tukey = self._uses_tukey(tracked.darkness, settled)
@@ -465,10 +488,12 @@ class LandmarkWindow:
         from its variable index when points were marginalised before their keyframes.
 
         A monocular point loses its observations older than ``first_kept`` and is forgotten
-        once none is left (it leaves, with its prior alone, by its stamp). Marginalised, such
-        a point locked a wrong depth into the prior (day, one camera: the accelerometer bias
-        ran off, 12.9 m ATE against 0.22 m), and restarting its track waited for parallax
-        again (0.68 m).
+        once none is left (it leaves, with its prior alone, by its stamp). If it goes on and
+        is seen under a wide angle (``_wide``), the lost ones come back folded in, as a
+        stereo point's, on the same point: they leave with their keyframes. Marginalised at
+        any angle, such points locked wrong depths into the prior (day, one camera: the
+        accelerometer bias ran off, 12.9 m ATE against 0.22 m), and restarting their tracks
+        waited for parallax again (0.68 m).
         """
         slots, folded = [], []
         for track_id in [t for t, k in self._first.items() if k < first_kept]:
@@ -479,14 +504,18 @@ class LandmarkWindow:
                 folded += self._folded(key, observations)
                 self._retired[key] = (self._first[track_id], self._priors.pop(track_id, None))
             else:
-                slots += [slot for k, slot, _ in observations if k < first_kept]
+                old = [o for o in observations if o[0] < first_kept]
                 kept = [o for o in observations if o[0] >= first_kept]
+                slots += [slot for _, slot, _ in old]
                 if kept:
+                    if old and self._wide(track_id, old[0][0], kept[-1][0]):
+                        folded += self._folded(self._keys[track_id], old)
                     self._slots[track_id] = kept
                     self._first[track_id] = min(k for k, _, _ in kept)
                     continue
                 self._priors.pop(track_id, None)
             self._forget(track_id)
+        self._centres = {k: c for k, c in self._centres.items() if k >= first_kept}
         for key, (first, prior) in list(self._retired.items()):
             if first in marginalised:
                 del self._retired[key]
@@ -499,6 +528,15 @@ class LandmarkWindow:
             else:
                 del self._pending[track_id]
         return slots, folded
+
+    def _wide(self, track_id, oldest, newest):
+        """Whether keyframes ``oldest`` and ``newest`` see the point this far apart (config)."""
+        if oldest not in self._centres or newest not in self._centres:
+            return False  # not observed through ``observe`` (never, as the window is used)
+        point = np.asarray(self._points[track_id], float)
+        a, b = point - self._centres[oldest], point - self._centres[newest]
+        cos = a @ b / max(float(np.linalg.norm(a) * np.linalg.norm(b)), 1e-12)
+        return float(np.arccos(np.clip(cos, -1.0, 1.0))) >= self.config.mono_fold_parallax_rad
 
     def _forget(self, track_id):
         """Drop a leaving point's bookkeeping: its track may start another."""

@@ -263,10 +263,9 @@ def test_a_stereo_point_retires_folded_in_and_leaves_with_its_first_keyframe():
     assert slots == [12]  # the new point retires: its observation, not its prior
 
 
-def test_a_monocular_point_drops_its_old_observations_and_lives_on():
-    """Marginalised, a depth from a degree of parallax would lock into the prior."""
-    window = LandmarkWindow(K, np.eye(4))
-    point = np.array([2.0, 0.0, 10.0])
+def seen_while_passing(point, config=None):
+    """One camera passing ``point`` at x = 0, 0.5, 1 m: (window, the last stamps); slots 0, 1..."""
+    window = LandmarkWindow(K, np.eye(4), config=config)
     slot = iter(range(100))
     for i, x in enumerate([0.0, 0.5, 1.0]):
         T = np.eye(4)
@@ -274,11 +273,40 @@ def test_a_monocular_point_drops_its_old_observations_and_lives_on():
         uv = K @ (point - [x, 0.0, 0.0])
         factors, _, stamps = window.observe(i, frame(i, [3], [uv[:2] / uv[2]]), T)
         window.placed([next(slot) for _ in factors])
+    return window, stamps
+
+
+def test_a_monocular_point_under_a_narrow_angle_drops_its_old_observations_and_lives_on():
+    """Marginalised, a depth from a few degrees of parallax would lock into the prior."""
+    # its rays from x = 0 and 1 m: 4.0 deg apart
+    window, stamps = seen_while_passing(np.array([2.0, 0.0, 14.0]))
     assert stamps == [(stamps[0][0], 2)]  # stamped with its newest observation
     # triangulated at keyframe 1 (prior 0, observations 1 and 2), observed again at 2 (3)
     assert window.leaving(1, {0}) == ([1], [])  # keyframe 0's observation only
     assert window.leaving(2, {1}) == ([2], [])
     assert window.leaving(3, {2}) == ([3], []) and 3 not in window  # it leaves by its stamp
+
+
+def test_a_monocular_point_under_a_wide_angle_folds_its_old_observations_in_and_lives_on():
+    """
+    Seen under mono_fold_parallax_rad or more, its leaving observations enter the prior.
+
+    Dropped, they left the prior the IMU alone, and one camera's scale rested on the last
+    second of tracks (module docstring).
+    """
+    point = np.array([3.0, 0.0, 6.0])  # its rays from x = 0 and 1 m: 8.1 deg apart
+    window, stamps = seen_while_passing(point)
+    # keyframe 0's observation is removed and comes back at 4 x 0.25 px (one observation):
+    # on the same point, which goes on with keyframes 1 and 2
+    slots, folded = window.leaving(1, {0})
+    assert slots == [1] and 3 in window
+    assert [(f.keys()[1], round(f.noiseModel().noise().sigmas()[0], 6)) for f in folded] == [
+        (stamps[0][0], 1.0)]
+    # the same point under a threshold narrower than its angle, and under a wider one
+    for threshold, folds in ((0.13, True), (0.15, False)):
+        window, _ = seen_while_passing(point, dataclasses.replace(
+            LandmarkConfig(), mono_fold_parallax_rad=threshold))
+        assert (len(window.leaving(1, {0})[1]) == 1) == folds, threshold
 
 
 @pytest.mark.parametrize('frontend', ['tracks', 'hybrid'])
