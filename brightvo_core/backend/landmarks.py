@@ -146,8 +146,9 @@ class LandmarkConfig:
     # 0.1: 1.05 / 1.18 / 2.18 -> 0.37 / 0.44 / 0.98. Every point retired as a stereo one
     # was far worse (session 25: day 3.1, night 6.1 % median, NEES in the hundreds), and
     # every one folded (0, session 17) broke a start from rest (README). The risk is a bias the
-    # tracks share: remembered, it builds up while nothing else measures the scale (rain,
-    # where tracks lag towards the image centre: seed 8 ran off to 10 %, README)
+    # tracks share: remembered, it builds up while nothing else measures the scale (a long
+    # steady cruise in the dark, where tracks lag towards the image centre: rain seed 8 ran
+    # off to 10 %, night seed 16 to 3 %, README)
     mono_fold_parallax_rad: float = 0.1
     # the pixel sigma is calibrated online from the newest keyframe's reprojection residuals
     # after each update (``LandmarkWindow._calibrate``), over this many (per axis, frames at
