@@ -13,22 +13,24 @@
 # limitations under the License.
 
 """
-The feature tracker's error against the simulator's true geometry, for KLT windows side by side.
+The feature tracker's error against the simulator's true geometry, per KLT window and image.
 
 Renders a stretch of a simulated drive with its true depth (the frames `brightvo simulate`
-writes for the same condition and seed), tracks it with each KLT window, and prints per
-track age the median error, the share beyond 2 px and the median error along the ray from
-the image centre (negative: tracks that lag behind looming texture, which one camera reads
-as a slower car). Plots the radial error over age per window (OUT/track_accuracy.png). The
-default stretch is seed 8's day drive at 9.5 m/s, where one camera + IMU lost a quarter of
-its scale with 21 px windows. From the project root:
+writes for the same condition and seed), tracks it with each KLT window on each contrast
+stretch (TrackerConfig.enhancement), and prints per track age the median error, the share
+beyond 2 px, the share that kept less than half of its true flow ("short": KLT held it
+near where it was) and the median error along the ray from the image centre (negative:
+tracks that lag behind looming texture, which one camera reads as a slower car). Plots the
+radial error over age per variant (OUT/track_accuracy.png). The default stretch is seed 8's
+day drive at 9.5 m/s, where one camera + IMU lost a quarter of its scale with 21 px windows.
+From the project root:
 
     .venv/bin/python benchmarks/track_accuracy.py [--seed 8] [--condition day]
-        [--frames 160:230] [--windows 21,15] [--out runs/track_accuracy]
+        [--frames 160:230] [--windows 21,15] [--enhancements clahe,normalised]
+        [--out runs/track_accuracy]
 """
 
 import argparse
-import dataclasses
 from pathlib import Path
 import sys
 
@@ -37,7 +39,7 @@ from brightvo_core.datasets.simulator.render import PIXEL_CENTRE
 from brightvo_core.datasets.simulator.sequence import frames_with_depth, SimulationSpec
 from brightvo_core.evaluation.track_accuracy import track_errors
 from brightvo_core.fileio import write_text_atomic
-from brightvo_core.tracking import FeatureTracker, TrackerConfig
+from brightvo_core.tracking import ENHANCEMENTS, FeatureTracker, TrackerConfig
 import numpy as np
 
 _MIN_PER_AGE = 30  # observations of an age to plot its median
@@ -51,6 +53,8 @@ def main():
                         help="the drive simulated (s): 60 is consistency.py's drives")
     parser.add_argument('--frames', default='160:230', help='first:end frame (10 Hz)')
     parser.add_argument('--windows', default='21,15', help='KLT windows (px) to compare')
+    parser.add_argument('--enhancements', default='clahe,normalised',
+                        help=f'contrast stretches to compare, of {",".join(ENHANCEMENTS)}')
     parser.add_argument('--out', type=Path, default=Path('runs/track_accuracy'))
     args = parser.parse_args()
     first, end = (int(v) for v in args.frames.split(':'))
@@ -60,23 +64,30 @@ def main():
     print(f'rendering frames {first}-{end - 1} of the {args.condition} drive, seed {args.seed}',
           file=sys.stderr)
     frames = list(frames_with_depth(spec, first, end - first))
+    enhancements = args.enhancements.split(',')
+    if not set(enhancements) <= set(ENHANCEMENTS):
+        parser.error(f'--enhancements {args.enhancements}: of {",".join(ENHANCEMENTS)}')
     results = {}
     for window in (int(w) for w in args.windows.split(',')):
-        tracker = FeatureTracker(Camera(spec.intrinsics),
-                                 config=dataclasses.replace(TrackerConfig(), lk_window_px=window))
-        errors = track_errors(tracker, frames, spec.intrinsics.K, PIXEL_CENTRE)
-        results[window] = errors
-        print(f'\nKLT window {window} px ({len(errors.ages)} observations)')
-        print(f'{"ages":>7} {"n":>6} {"median":>8} {"> 2 px":>7} {"radial":>8}')
-        for row in errors.summary():
-            print(f'{row["ages"]:>7} {row["n"]:6d} {row["median_px"]:7.2f}  '
-                  f'{row["over_2px"]:6.3f} {row["radial_median_px"]:+8.3f}')
+        for enhancement in enhancements:
+            config = TrackerConfig(lk_window_px=window, enhancement=enhancement)
+            tracker = FeatureTracker(Camera(spec.intrinsics), config=config)
+            errors = track_errors(tracker, frames, spec.intrinsics.K, PIXEL_CENTRE)
+            label = f'{window} px, {enhancement}'
+            results[label] = errors
+            print(f'\nKLT window {label} ({len(errors.ages)} observations)')
+            print(f'{"ages":>7} {"n":>6} {"median":>8} {"> 2 px":>7} {"short":>7} {"radial":>8}')
+            for row in errors.summary():
+                print(f'{row["ages"]:>7} {row["n"]:6d} {row["median_px"]:7.2f}  '
+                      f'{row["over_2px"]:6.3f}  {row["short"]:6.3f} '
+                      f'{row["radial_median_px"]:+8.3f}')
     args.out.mkdir(parents=True, exist_ok=True)
     plot(results, args.out / 'track_accuracy.png',
          f'{args.condition} drive, seed {args.seed}, frames {first}-{end - 1}')
     write_text_atomic(args.out / 'track_accuracy.txt', ''.join(
-        f'{w} {r["ages"]} {r["n"]} {r["median_px"]:.3f} {r["over_2px"]:.3f} '
-        f'{r["radial_median_px"]:.3f}\n' for w, e in results.items() for r in e.summary()))
+        f'{label.replace(" ", "")} {r["ages"]} {r["n"]} {r["median_px"]:.3f} '
+        f'{r["over_2px"]:.3f} {r["short"]:.3f} {r["radial_median_px"]:.3f}\n'
+        for label, e in results.items() for r in e.summary()))
     print(f'\nwrote {args.out}/track_accuracy.png', file=sys.stderr)
 
 
@@ -87,11 +98,11 @@ def plot(results, path, title):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for window, errors in results.items():
+    for label, errors in results.items():
         # ages that enough tracks reach: the oldest few tracks' median is noise
         ages = [a for a in range(1, 31) if np.sum(errors.ages == a) >= _MIN_PER_AGE]
         medians = [np.median(errors.radial_px[errors.ages == a]) for a in ages]
-        ax.plot(ages, medians, marker='o', ms=3, label=f'{window} px window')
+        ax.plot(ages, medians, marker='o', ms=3, label=label)
     ax.axhline(0.0, color='k', lw=0.8)
     ax.set_xlabel('track age (frames)')
     ax.set_ylabel('median radial error (px)')

@@ -41,6 +41,13 @@ _MIN_RANSAC_POINTS = 15
 _MIN_RANSAC_FLOW_PX = 1.0  # below this the epipolar geometry is undetermined: FB check only
 _BLOCK = 7  # corner detection's window
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+ENHANCEMENTS = ('normalised', 'clahe', 'global')
+# ImageEnhancer('normalised'): the local statistics' scale, their coarse grid, the output's
+# gain per local standard deviation and the floor under that deviation (grey levels)
+_NORMALISE_SIGMA_PX = 8.0
+_NORMALISE_STEP = 4
+_NORMALISE_GAIN = 40.0
+_NORMALISE_FLOOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -82,20 +89,26 @@ class TrackerConfig:
     # rain 0.108 / 0.172 -> 0.102 / 0.143 (seeds 1-4); real KITTI 01 head 1.95 -> 1.70 m,
     # EuRoC 3.8 -> 3.8 mm; one camera's tracks day 0.59 / 3.39 -> 0.46 / 2.06
     lk_window_px: int = 15
-    # the contrast stretch the tracker works on (ImageEnhancer): 'clahe', 'global', or None:
-    # 'global' with a right camera, 'clahe' with one. With two cameras CLAHE's drag
-    # (ImageEnhancer) showed as a slow speed at night: the median ratio of estimated to true
-    # speed above 3 m/s was 0.990-0.999 by night against 0.998-1.002 by day (seeds 1-8). On
-    # the global one (session 25, 60 s drives, stereo + IMU, ATE % median / worst over seeds
-    # 1-8): night 0.170 / 0.302 -> 0.126 / 0.191, dusk 0.113 / 0.179 -> 0.068 / 0.138, rain
-    # 0.115 / 0.195 -> 0.097 / 0.212, day 0.054 / 0.113 -> 0.060 / 0.120; real KITTI 01 head
-    # 1.596 -> 1.619 m, EuRoC 3.78 -> 3.94 mm; hybrid at midnight (seeds 1-2) 4.25 / 0.95 ->
-    # 4.10 / 1.13 %. Only the freshest tracks gain: against the true geometry the global one
-    # drags tracks one frame old less at night, older ones no less, and by day it tracks
-    # worse (test_tracking.py). With one camera it was worse: median over seeds 1-8 night
-    # 0.546 -> 0.941 % (7 of 8 seeds), day 0.458 -> 0.608; CLAHE with 4x4 tiles or one tile,
-    # or corners found on CLAHE's image and tracked on the global one, did not beat CLAHE
-    # with one camera either
+    # the contrast stretch the tracker works on (ImageEnhancer): 'clahe', 'global', 'normalised',
+    # or None: 'global' with a right camera, 'clahe' with one. With two cameras CLAHE's drag
+    # (ImageEnhancer) showed as a slow speed at night: the median ratio of estimated to true speed
+    # above 3 m/s was 0.990-0.999 by night against 0.998-1.002 by day (seeds 1-8). On the global
+    # one (session 25, 60 s drives, stereo + IMU, ATE % median / worst over seeds 1-8): night 0.170
+    # / 0.302 -> 0.126 / 0.191, dusk 0.113 / 0.179 -> 0.068 / 0.138, rain 0.115 / 0.195 -> 0.097 /
+    # 0.212, day 0.054 / 0.113 -> 0.060 / 0.120; real KITTI 01 head 1.596 -> 1.619 m, EuRoC 3.78 ->
+    # 3.94 mm; hybrid at midnight (seeds 1-2) 4.25 / 0.95 -> 4.10 / 1.13 %. Only the freshest
+    # tracks gain: against the true geometry the global one drags tracks one frame old less at
+    # night, older ones no less, and by day it tracks worse (test_tracking.py). With one camera it
+    # was worse: median over seeds 1-8 night 0.546 -> 0.941 % (7 of 8 seeds), day 0.458 -> 0.608;
+    # CLAHE with 4x4 tiles or one tile, or corners found on CLAHE's image and tracked on the global
+    # one, did not beat CLAHE with one camera either. 'normalised' (ImageEnhancer) tracks better at
+    # night (seed 8, frames 160-199: tracks one frame old that kept less than half of their true
+    # flow 13.5 -> 2.4 %, tracks 8-15 frames old radial -1.87 -> -1.02 px; by day no better), but
+    # one camera's ATE did not follow. Session 27, 60 s drives, seeds 1-16, ATE % median / mean /
+    # worst, CLAHE -> normalised: day 0.298 / 0.388 / 0.98 -> 0.309 / 0.426 / 1.68, dusk 0.371 /
+    # 0.677 / 3.04 -> 0.273 / 0.497 / 2.08, night 0.410 / 0.672 / 3.02 -> 0.359 / 1.074 / 6.49,
+    # rain 0.587 / 1.526 / 10.2 -> 0.420 / 1.552 / 11.4. Not a default: one camera's runaways come
+    # from the drag that is left (README, session 27)
     enhancement: str | None = None
 
 
@@ -115,25 +128,34 @@ def darkness(image, dark_level):
 
 class ImageEnhancer:
     """
-    Grey uint8 with its contrast stretched after a light blur: CLAHE, or one global mapping.
+    Grey uint8 with its contrast stretched after a light blur: normalised, CLAHE or global.
 
     Low light: the stretch lifts the dark scene's texture so corners exist to track; the blur
     keeps it from amplifying sensor noise into corners.
 
-    CLAHE (``local``) maps each of its tiles by that tile's histogram, so the same grey becomes
+    ``'clahe'`` maps each of its tiles by that tile's histogram, so the same grey becomes
     another value a few pixels on, and that mapping is fixed to the image, not to the scene: it
     pulls KLT's tracks towards standing still (session 22, `benchmarks/track_accuracy.py`, seed
     8 at 9.5 m/s, tracks one frame old, median error along the ray from the image centre: night
-    -0.55 px on CLAHE's image against -0.22 px on the blurred grey, day -0.11 / -0.05). A
-    global histogram equalisation (not ``local``) is one mapping for the whole image, and it
-    lifts a dark image's contrast as well. A FeatureTracker takes the one its
-    ``TrackerConfig.enhancement`` says, the classical front ends ``default_enhancement``'s.
-    (Session 22: KLT on the blurred grey, corners found on CLAHE's image, helped dusk and rain
-    but not night or the real KITTI 01 head.)
+    -0.55 px on CLAHE's image against -0.22 px on the blurred grey, day -0.11 / -0.05). Where
+    the flow is large (near the car at night, 25-60 px a frame) that pull holds half of the
+    tracks near where they were: they keep less than half of their first frame's flow (session
+    27), and the error lies along the epipolar line, where no check can see it.
+    ``'global'``, a histogram equalisation, is one mapping for the whole image, and it lifts a
+    dark image's contrast as well. ``'normalised'`` subtracts each pixel's local mean and
+    divides by its local standard deviation (Gaussian, ``_NORMALISE_SIGMA_PX``): it moves
+    with the scene as CLAHE's tiles do not, and it takes out light that changes slowly across
+    the image (headlight beams, lamp pools), which a translating KLT window otherwise reads as
+    motion. A FeatureTracker takes the one its ``TrackerConfig.enhancement`` says, the
+    classical front ends ``default_enhancement``'s.
     """
 
-    def __init__(self, local=True):
-        self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8)) if local else None
+    def __init__(self, kind='clahe'):
+        if kind not in ENHANCEMENTS:
+            raise ConfigError(f'image enhancement {kind!r}: one of {", ".join(ENHANCEMENTS)}')
+        self.kind = kind
+        self._clahe = cv2.createCLAHE(clipLimit=3.0, tileGridSize=(8, 8)) \
+            if kind == 'clahe' else None
 
     def __call__(self, image):
         grey = image
@@ -142,9 +164,33 @@ class ImageEnhancer:
         if grey.dtype != np.uint8:
             grey = (grey >> 8).astype(np.uint8)
         blurred = cv2.GaussianBlur(grey, (3, 3), 0)
-        if self._clahe is None:
+        if self.kind == 'global':
             return cv2.equalizeHist(blurred)
-        return self._clahe.apply(blurred)
+        if self.kind == 'clahe':
+            return self._clahe.apply(blurred)
+        return _normalised(blurred)
+
+
+def _normalised(grey):
+    """
+    Return ``grey`` less its local mean, over its local standard deviation, as uint8 about 128.
+
+    The local statistics vary slowly, so they are smoothed on a grid ``_NORMALISE_STEP`` times
+    coarser and interpolated back (a third of the cost of full-size Gaussians). The floor keeps
+    a flat patch's sensor noise from being stretched as far as texture.
+    """
+    image = grey.astype(np.float32)
+    h, w = image.shape
+    coarse = (max(1, w // _NORMALISE_STEP), max(1, h // _NORMALISE_STEP))
+
+    def local_mean(values):
+        small = cv2.resize(values, coarse, interpolation=cv2.INTER_AREA)
+        small = cv2.GaussianBlur(small, (0, 0), _NORMALISE_SIGMA_PX / _NORMALISE_STEP)
+        return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+
+    detail = image - local_mean(image)
+    spread = np.sqrt(np.maximum(local_mean(detail * detail), 0.0)) + _NORMALISE_FLOOR
+    return np.clip(128.0 + _NORMALISE_GAIN * detail / spread, 0, 255).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -177,8 +223,8 @@ class FeatureTracker:
         self.right_camera = right_camera
         self.config = config or TrackerConfig()
         self.dark_level = dark_level
-        self.enhancement = self._enhancement()  # 'clahe' or 'global'
-        self._enhance = ImageEnhancer(local=self.enhancement == 'clahe')
+        self.enhancement = self._enhancement()  # one of ENHANCEMENTS
+        self._enhance = ImageEnhancer(self.enhancement)
         self._image = None     # enhanced previous left image
         self._raw = np.zeros((0, 2), np.float32)
         self._ids = np.zeros(0, np.int64)
@@ -192,8 +238,9 @@ class FeatureTracker:
         chosen = self.config.enhancement
         if chosen is None:
             return default_enhancement(self.right_camera is not None)
-        if chosen not in ('clahe', 'global'):
-            raise ConfigError(f"TrackerConfig.enhancement {chosen!r}: 'clahe', 'global' or None")
+        if chosen not in ENHANCEMENTS:
+            raise ConfigError(f'TrackerConfig.enhancement {chosen!r}: one of '
+                              f'{", ".join(ENHANCEMENTS)} or None')
         return chosen
 
     def reset(self):

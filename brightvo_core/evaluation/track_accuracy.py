@@ -21,7 +21,9 @@ that projection is the track's error in that frame. A corner whose depth is not 
 it (an occluding edge: it has no one depth) is left out. The errors are summarised by the
 track's age, and along the ray from the principal point ("radial"): a track that lags behind
 looming texture, as a car drives on, has a negative radial error, and a flow too short by it
-reads to one camera as a slower car.
+reads to one camera as a slower car. A track that kept less than half of its true flow
+(``short``) is one KLT held near where it was: along a forward drive's epipolar lines, where
+no geometric check sees it.
 """
 
 from dataclasses import dataclass
@@ -37,10 +39,18 @@ class TrackErrors:
     ages: np.ndarray        # (N,) frames since its track began
     offsets_px: np.ndarray  # (N, 2) tracked minus true position, rectified pixels
     radial_px: np.ndarray   # (N,) the offset along the ray from the principal point
+    flows_px: np.ndarray    # (N, 2) the true motion since its track began
+
+    def short(self, min_flow_px=3.0):
+        """Mask: observations whose true flow reaches ``min_flow_px`` and kept < half of it."""
+        flow = np.linalg.norm(self.flows_px, axis=1)
+        along = np.einsum('ij,ij->i', self.offsets_px, self.flows_px) / np.maximum(flow, 1e-9)
+        return (flow >= min_flow_px) & (along < -0.5 * flow)
 
     def summary(self, age_bins=((1, 2), (2, 4), (4, 8), (8, 16), (16, None))):
-        """Return a row per age bin [lo, hi): n, median |error|, share > 2 px, median radial."""
+        """Per age bin [lo, hi): n, median |error|, share > 2 px and ``short``, median radial."""
         rows = []
+        short = self.short()
         for lo, hi in age_bins:
             chosen = (self.ages >= lo) & (self.ages < (np.inf if hi is None else hi))
             if not chosen.any():
@@ -49,6 +59,7 @@ class TrackErrors:
             rows.append({'ages': f'{lo}-{"" if hi is None else hi - 1}', 'n': int(chosen.sum()),
                          'median_px': float(np.median(error)),
                          'over_2px': float(np.mean(error > 2.0)),
+                         'short': float(np.mean(short[chosen])),
                          'radial_median_px': float(np.median(self.radial_px[chosen]))})
         return rows
 
@@ -65,16 +76,17 @@ def track_errors(tracker, frames, K, pixel_centre=0.0, max_depth_m=150.0, smooth
     """
     K = np.asarray(K, float)
     K_inv = np.linalg.inv(K)
-    world, ages, offsets, radial = {}, [], [], []
+    world, start, ages, offsets, radial, flows = {}, {}, [], [], [], []
     for frame, depth, T_world_cam in frames:
         tracked = tracker.track(frame)
         T_cam_world = invert_transform(T_world_cam)
         for track_id, point, age in zip(tracked.ids.tolist(), tracked.points,
                                         tracked.ages.tolist(), strict=True):
             if age == 0:
-                start = _placed(point + pixel_centre, depth, K_inv, max_depth_m, smooth)
-                if start is not None:
-                    world[track_id] = T_world_cam[:3, :3] @ start + T_world_cam[:3, 3]
+                placed = place_corner(point + pixel_centre, depth, K_inv, max_depth_m, smooth)
+                if placed is not None:
+                    world[track_id] = T_world_cam[:3, :3] @ placed + T_world_cam[:3, 3]
+                    start[track_id] = point.copy()
                 continue
             if track_id not in world:
                 continue
@@ -87,12 +99,18 @@ def track_errors(tracker, frames, K, pixel_centre=0.0, max_depth_m=150.0, smooth
             ages.append(age)
             offsets.append(offset)
             radial.append(float(offset @ outward) / max(float(np.linalg.norm(outward)), 1e-6))
+            flows.append(truth - start[track_id])
     return TrackErrors(np.array(ages, int), np.array(offsets, float).reshape(-1, 2),
-                       np.array(radial, float))
+                       np.array(radial, float), np.array(flows, float).reshape(-1, 2))
 
 
-def _placed(uv, depth, K_inv, max_depth_m, smooth):
-    """Return the camera-frame point at pixel ``uv`` (ray-casting pixels), or None."""
+def place_corner(uv, depth, K_inv, max_depth_m=150.0, smooth=0.02):
+    """
+    Return the camera-frame point at pixel ``uv`` (ray-casting pixels) by the true depth.
+
+    None where the 3x3 neighbourhood's depth varies by ``smooth`` of it or more (a corner on
+    an occluding edge has no one depth), is missing (sky) or lies beyond ``max_depth_m``.
+    """
     col, row = int(uv[0]), int(uv[1])
     h, w = depth.shape
     if not (1 <= col < w - 1 and 1 <= row < h - 1):

@@ -74,7 +74,7 @@ class GeometricFrontend:
         # KLT. Session 25, StereoFrontend + IMU, 60 s drives, seeds 1-8, ATE % median / worst:
         # night 0.539 / 0.651 -> 0.430 / 0.640, dusk 0.375 / 0.497 -> 0.311 / 0.386, day 0.116
         # / 0.257 -> 0.132 / 0.193
-        self._enhance = ImageEnhancer(local=default_enhancement(self.stereo) == 'clahe')
+        self._enhance = ImageEnhancer(default_enhancement(self.stereo))
         self._cache = None  # (t_ns, enhanced image) of the last current frame
         self.counters = {'no features': 0, 'too few inliers': 0, 'no parallax': 0,
                          'degenerate': 0}

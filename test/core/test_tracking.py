@@ -353,6 +353,65 @@ def test_at_night_the_global_stretch_drags_fresh_tracks_less_than_clahe():
     assert global_ > -0.35, global_
 
 
+def test_at_night_tracks_on_the_normalised_image_keep_their_flow():
+    """
+    Against the simulator's true geometry, the night drive at 9.5 m/s (seed 8, frames 160-199).
+
+    CLAHE's mapping is fixed to the image: where the flow is large (near the car, in the
+    headlights) KLT holds tracks near where they were, a flow too short along the epipolar
+    line, where no check sees it. Measured: tracks one frame old that kept less than half of
+    their true flow 13.5 % on CLAHE, 2.4 % on the normalised image; tracks 8-15 frames old,
+    median error along the ray from the image centre -1.87 / -1.02 px.
+    """
+    drive = seed_8_at_speed('night')
+
+    def measured(enhancement):
+        errors = errors_against_truth(drive, enhancement=enhancement)
+        fresh, aged = errors.ages == 1, (errors.ages >= 8) & (errors.ages < 16)
+        assert fresh.sum() > 400 and aged.sum() > 200
+        return float(np.mean(errors.short()[fresh])), float(np.median(errors.radial_px[aged]))
+
+    (clahe_short, clahe_lag), (short, lag) = measured('clahe'), measured('normalised')
+    assert clahe_short > 0.08, clahe_short  # the check sees tracks held back where they are
+    assert short < 0.05, short
+    assert clahe_lag < -1.5 < -1.3 < lag, (clahe_lag, lag)
+
+
+def test_the_normalised_image_moves_with_the_scene_and_evens_out_the_light():
+    """
+    The normalised image of a scene shifted by 16 px is the shifted image; light evens out.
+
+    CLAHE's tiles map the shifted scene otherwise. Texture under light that falls off across
+    the image comes out with one contrast throughout.
+    """
+    from brightvo_core.tracking import ImageEnhancer
+    import cv2
+
+    rng = np.random.default_rng(5)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (160, 240)), (0, 0), 2)
+    texture = 128 + 60 * (texture - texture.mean()) / texture.std()
+    light = np.linspace(0.2, 1.0, 240)
+    image = np.clip(texture * light, 0, 255).astype(np.uint8)
+    shifted = np.roll(image, 16, axis=1)
+    inside = np.s_[40:-40, 56:-40]  # away from the borders and the wrapped strip
+
+    def moved(enhancer):
+        a, b = enhancer(image), enhancer(shifted)
+        return np.abs(np.roll(a, 16, axis=1)[inside].astype(int) - b[inside]).max()
+
+    assert moved(ImageEnhancer('normalised')) <= 1
+    assert moved(ImageEnhancer('clahe')) > 10
+
+    def contrast(values):  # texture's, without the light's slow change: (dim strip, lit)
+        detail = values - cv2.GaussianBlur(values, (0, 0), 6)
+        return detail[20:-20, 20:60].std(), detail[20:-20, -60:-20].std()
+
+    raw_dim, raw_lit = contrast(image.astype(float))
+    dim, lit = contrast(ImageEnhancer('normalised')(image).astype(float))
+    assert raw_lit > 2.5 * raw_dim, (raw_dim, raw_lit)
+    assert 0.8 < dim / lit < 1.25, (dim, lit)
+
+
 def test_the_global_stretch_is_one_mapping_and_two_cameras_track_on_it():
     from brightvo_core.camera import Camera
     from brightvo_core.errors import ConfigError
@@ -368,7 +427,7 @@ def test_the_global_stretch_is_one_mapping_and_two_cameras_track_on_it():
     def values_per_grey(enhanced):
         return max(len(np.unique(enhanced[blurred == g])) for g in np.unique(blurred))
 
-    assert values_per_grey(ImageEnhancer(local=False)(image)) == 1
+    assert values_per_grey(ImageEnhancer('global')(image)) == 1
     assert values_per_grey(ImageEnhancer()(image)) > 5  # CLAHE: by where the grey lies
 
     camera = Camera(CameraIntrinsics(160, 120, 100.0, 100.0, 80.0, 60.0))

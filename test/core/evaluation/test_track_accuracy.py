@@ -72,6 +72,20 @@ def test_a_lagging_track_has_a_negative_radial_error():
     assert abs(row['radial_median_px'] + 0.7) < 1e-9
 
 
+def test_a_track_held_where_it_began_is_short_of_its_flow():
+    """The wall looms by 10/9 over the second frame: each true flow is a ninth of its radius."""
+    true = errors_of(0.0, 0.5)
+    radius = np.linalg.norm(np.array([[-2.0, -1.0], [3.0, 1.5], [1.0, -2.0]]) * 30.0, axis=1)
+    np.testing.assert_allclose(np.linalg.norm(true.flows_px, axis=1), radius / 9, rtol=1e-9)
+    assert not true.short().any()
+    held = errors_of(-1.0, 0.5)  # 1 px short of 7.5-11 px: it kept most of the flow
+    assert not held.short().any()
+    flows = np.linalg.norm(true.flows_px, axis=1)
+    stuck = errors_of(-0.6 * flows[:, None], 0.5)  # each kept 40 % of its flow
+    assert stuck.short().all()
+    assert stuck.summary()[0]['short'] == 1.0
+
+
 def test_a_corner_on_a_depth_edge_starts_no_point():
     world_edge = np.full((240, 320), WALL_M)
     world_edge[:, 200:] = 30.0  # a farther wall beside
