@@ -18,11 +18,12 @@ The feature tracker's error against the simulator's true geometry, per KLT windo
 Renders a stretch of a simulated drive with its true depth (the frames `brightvo simulate`
 writes for the same condition and seed), tracks it with each KLT window on each contrast
 stretch (TrackerConfig.enhancement), and prints per track age the median error, the share
-beyond 2 px, the share that kept less than half of its true flow ("short": KLT held it
-near where it was) and the median error along the ray from the image centre (negative:
-tracks that lag behind looming texture, which one camera reads as a slower car). Plots the
-radial error over age per variant (OUT/track_accuracy.png). The default stretch is seed 8's
-day drive at 9.5 m/s, where one camera + IMU lost a quarter of its scale with 21 px windows.
+beyond 2 px, the share that kept less than half of its true flow ("short": KLT held it near
+where it was), the median share of its true flow kept ("kept") and the median error along
+the ray from the image centre (negative: tracks that lag behind looming texture, which one
+camera reads as a slower car). Plots the radial error over age per variant
+(OUT/track_accuracy.png). The default stretch is seed 8's day drive at 9.5 m/s, where one
+camera + IMU lost a quarter of its scale with 21 px windows.
 From the project root:
 
     .venv/bin/python benchmarks/track_accuracy.py [--seed 8] [--condition day]
@@ -76,17 +77,19 @@ def main():
             label = f'{window} px, {enhancement}'
             results[label] = errors
             print(f'\nKLT window {label} ({len(errors.ages)} observations)')
-            print(f'{"ages":>7} {"n":>6} {"median":>8} {"> 2 px":>7} {"short":>7} {"radial":>8}')
+            print(f'{"ages":>7} {"n":>6} {"median":>8} {"> 2 px":>7} {"short":>7} '
+                  f'{"kept":>6} {"radial":>8}')
             for row in errors.summary():
                 print(f'{row["ages"]:>7} {row["n"]:6d} {row["median_px"]:7.2f}  '
-                      f'{row["over_2px"]:6.3f}  {row["short"]:6.3f} '
+                      f'{row["over_2px"]:6.3f}  {row["short"]:6.3f} {row["kept_median"]:6.3f} '
                       f'{row["radial_median_px"]:+8.3f}')
     args.out.mkdir(parents=True, exist_ok=True)
     plot(results, args.out / 'track_accuracy.png',
          f'{args.condition} drive, seed {args.seed}, frames {first}-{end - 1}')
     write_text_atomic(args.out / 'track_accuracy.txt', ''.join(
         f'{label.replace(" ", "")} {r["ages"]} {r["n"]} {r["median_px"]:.3f} '
-        f'{r["over_2px"]:.3f} {r["short"]:.3f} {r["radial_median_px"]:.3f}\n'
+        f'{r["over_2px"]:.3f} {r["short"]:.3f} {r["kept_median"]:.3f} '
+        f'{r["radial_median_px"]:.3f}\n'
         for label, e in results.items() for r in e.summary()))
     print(f'\nwrote {args.out}/track_accuracy.png', file=sys.stderr)
 

@@ -86,6 +86,7 @@ class TrueTracks:
                           + self._rng.normal(0.0, self._noise_px, 2) * (age > 0))
         keep = np.array(keep, int)
         points = np.array(points, float).reshape(-1, 2)
+        # raw = rectified: the simulated drives have no lens distortion
         return TrackedFrame(tracked.t_ns, tracked.ids[keep], points, points,
                             tracked.right_x[keep], tracked.ages[keep], tracked.darkness,
                             tracked.counts)
@@ -96,9 +97,9 @@ class TrueTracks:
             return
         self._world[track_id] = T_world_cam[:3, :3] @ placed + T_world_cam[:3, 3]
         self._start[track_id] = point.copy()
-        self._offset[track_id] = np.zeros(2)  # the detection is where the corner is
-        if self._offset_px > 0:
-            self._offset[track_id] = self._rng.normal(0.0, self._offset_px, 2)
+        # KLT's error on a corner is mostly its own, the same frame after frame
+        self._offset[track_id] = self._rng.normal(0.0, self._offset_px, 2) \
+            if self._offset_px > 0 else np.zeros(2)
 
 
 def run(bag, spec, config, variant, args):

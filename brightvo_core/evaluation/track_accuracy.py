@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from brightvo_core.geometry import invert_transform
 import numpy as np
 
+_MIN_FLOW_PX = 3.0  # below this a track's share of its flow says little
+
 
 @dataclass(frozen=True)
 class TrackErrors:
@@ -41,16 +43,21 @@ class TrackErrors:
     radial_px: np.ndarray   # (N,) the offset along the ray from the principal point
     flows_px: np.ndarray    # (N, 2) the true motion since its track began
 
-    def short(self, min_flow_px=3.0):
-        """Mask: observations whose true flow reaches ``min_flow_px`` and kept < half of it."""
+    def kept(self):
+        """Return per observation the share of its true flow it has: 1 all, nan under 3 px."""
         flow = np.linalg.norm(self.flows_px, axis=1)
         along = np.einsum('ij,ij->i', self.offsets_px, self.flows_px) / np.maximum(flow, 1e-9)
-        return (flow >= min_flow_px) & (along < -0.5 * flow)
+        return np.where(flow >= _MIN_FLOW_PX, 1.0 + along / np.maximum(flow, 1e-9), np.nan)
+
+    def short(self):
+        """Mask: observations that kept less than half of their true flow (of 3 px or more)."""
+        kept = self.kept()
+        return np.isfinite(kept) & (kept < 0.5)
 
     def summary(self, age_bins=((1, 2), (2, 4), (4, 8), (8, 16), (16, None))):
-        """Per age bin [lo, hi): n, median |error|, share > 2 px and ``short``, median radial."""
+        """Per age bin [lo, hi): n, median |error|, share > 2 px, ``short``, ``kept``, radial."""
         rows = []
-        short = self.short()
+        short, kept = self.short(), self.kept()
         for lo, hi in age_bins:
             chosen = (self.ages >= lo) & (self.ages < (np.inf if hi is None else hi))
             if not chosen.any():
@@ -60,6 +67,7 @@ class TrackErrors:
                          'median_px': float(np.median(error)),
                          'over_2px': float(np.mean(error > 2.0)),
                          'short': float(np.mean(short[chosen])),
+                         'kept_median': _nanmedian(kept[chosen]),
                          'radial_median_px': float(np.median(self.radial_px[chosen]))})
         return rows
 
@@ -102,6 +110,11 @@ def track_errors(tracker, frames, K, pixel_centre=0.0, max_depth_m=150.0, smooth
             flows.append(truth - start[track_id])
     return TrackErrors(np.array(ages, int), np.array(offsets, float).reshape(-1, 2),
                        np.array(radial, float), np.array(flows, float).reshape(-1, 2))
+
+
+def _nanmedian(values):
+    finite = values[np.isfinite(values)]
+    return float(np.median(finite)) if len(finite) else float('nan')
 
 
 def place_corner(uv, depth, K_inv, max_depth_m=150.0, smooth=0.02):

@@ -83,7 +83,9 @@ def test_a_track_held_where_it_began_is_short_of_its_flow():
     flows = np.linalg.norm(true.flows_px, axis=1)
     stuck = errors_of(-0.6 * flows[:, None], 0.5)  # each kept 40 % of its flow
     assert stuck.short().all()
-    assert stuck.summary()[0]['short'] == 1.0
+    np.testing.assert_allclose(stuck.kept(), 0.4, atol=1e-9)
+    row, = stuck.summary()
+    assert row['short'] == 1.0 and abs(row['kept_median'] - 0.4) < 1e-9
 
 
 def test_a_corner_on_a_depth_edge_starts_no_point():
