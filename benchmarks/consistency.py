@@ -68,9 +68,13 @@ def _same_spec(path, spec):
                if k in ('condition', 'duration_s', 'seed', 'scale'))
 
 
-def run_one(bag, frontend, mono, config):
+def run_one(bag, frontend, mono, config, adapt=None):
+    """Run ``bag`` as ``brightvo run`` does; ``adapt(front end)`` may alter it first."""
     config = runner.bag_extrinsics(bag, config)
-    result = runner.run_pass(bag, config, runner.make_frontend(frontend, bag, config, mono=mono))
+    frontend = runner.make_frontend(frontend, bag, config, mono=mono)
+    if adapt is not None:
+        adapt(frontend)
+    result = runner.run_pass(bag, config, frontend)
     metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
     return result, metrics or {}
 

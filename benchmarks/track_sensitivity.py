@@ -33,14 +33,13 @@ import argparse
 from pathlib import Path
 import sys
 
-from brightvo_core import runner
 from brightvo_core.config import load_config
 from brightvo_core.datasets.simulator.render import PIXEL_CENTRE
 from brightvo_core.datasets.simulator.sequence import frames_with_depth, SimulationSpec
 from brightvo_core.evaluation.track_accuracy import place_corner
 from brightvo_core.geometry import invert_transform
 from brightvo_core.tracking import TrackedFrame
-from consistency import drive  # the sibling benchmark's drives (this script's folder)
+from consistency import drive, run_one  # the sibling benchmark's (this script's folder)
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,11 +49,12 @@ DURATION_S, SCALE = 60.0, 0.5
 class TrueTracks:
     """Stands in for a FeatureTracker: its tracks, each at its true place (the docstring)."""
 
-    def __init__(self, tracker, spec, shrink=0.0, offset_px=0.3, noise_px=0.05):
+    def __init__(self, tracker, spec, truth, shrink=0.0, offset_px=0.3, noise_px=0.05):
+        """``truth``: ``true_frames(spec)``, rendered once for every variant of a drive."""
         self._tracker = tracker
         self._K = np.asarray(spec.intrinsics.K, float)
-        self._truth = {frame.t_ns: (depth, T_world_cam) for frame, depth, T_world_cam in
-                       frames_with_depth(spec, 0, round(spec.duration_s * spec.camera_hz))}
+        self._K_inv = np.linalg.inv(self._K)
+        self._truth = truth
         self._shrink, self._offset_px, self._noise_px = shrink, offset_px, noise_px
         self._rng = np.random.default_rng(spec.seed)
         self._world, self._start, self._offset = {}, {}, {}
@@ -92,7 +92,7 @@ class TrueTracks:
                             tracked.counts)
 
     def _begin(self, track_id, point, depth, T_world_cam):
-        placed = place_corner(point + PIXEL_CENTRE, depth, np.linalg.inv(self._K))
+        placed = place_corner(point + PIXEL_CENTRE, depth, self._K_inv)
         if placed is None:
             return
         self._world[track_id] = T_world_cam[:3, :3] @ placed + T_world_cam[:3, 3]
@@ -102,15 +102,21 @@ class TrueTracks:
             if self._offset_px > 0 else np.zeros(2)
 
 
-def run(bag, spec, config, variant, args):
+def true_frames(spec):
+    """Return {stamp: (true depth, T_world_cam)} for every frame of ``spec``'s drive."""
+    frames = frames_with_depth(spec, 0, round(spec.duration_s * spec.camera_hz))
+    return {frame.t_ns: (depth, T_world_cam) for frame, depth, T_world_cam in frames}
+
+
+def run(bag, spec, truth, config, variant, args):
     """One drive with ``variant`` ('klt' or a shrink); return (ATE % of the path, NEES)."""
-    config = runner.bag_extrinsics(bag, config)
-    frontend = runner.make_frontend('tracks', bag, config, mono=True)
-    if variant != 'klt':
-        frontend.tracker = TrueTracks(frontend.tracker, spec, variant, args.offset, args.noise)
-    result = runner.run_pass(bag, config, frontend)
-    metrics = runner.metrics_against(result.states, result.ground_truth, config, odom=True)
-    if not metrics or 'ate_rmse_m' not in metrics:
+    def true_tracks(frontend):
+        frontend.tracker = TrueTracks(frontend.tracker, spec, truth, variant, args.offset,
+                                      args.noise)
+
+    _, metrics = run_one(bag, 'tracks', True, config,
+                         adapt=None if variant == 'klt' else true_tracks)
+    if 'ate_rmse_m' not in metrics:
         return float('nan'), float('nan')
     return (100.0 * metrics['ate_rmse_m'] / metrics['path_length_m'],
             metrics['nees_position_mean'])
@@ -135,8 +141,9 @@ def main():
         for seed in seeds:
             spec = SimulationSpec(condition, DURATION_S, seed, SCALE)
             bag = drive(ROOT / 'runs' / 'nees', condition, DURATION_S, seed, SCALE)
+            truth = true_frames(spec)
             for variant in variants:
-                ate, nees = run(bag, spec, config, variant, args)
+                ate, nees = run(bag, spec, truth, config, variant, args)
                 results.setdefault((condition, label(variant)), []).append(ate)
                 print(f'{condition} seed {seed} {label(variant)}: ATE {ate:.3f} %, '
                       f'position NEES {nees:.1f}', file=sys.stderr, flush=True)

@@ -45,9 +45,10 @@ class TrackErrors:
 
     def kept(self):
         """Return per observation the share of its true flow it has: 1 all, nan under 3 px."""
-        flow = np.linalg.norm(self.flows_px, axis=1)
-        along = np.einsum('ij,ij->i', self.offsets_px, self.flows_px) / np.maximum(flow, 1e-9)
-        return np.where(flow >= _MIN_FLOW_PX, 1.0 + along / np.maximum(flow, 1e-9), np.nan)
+        squared = np.einsum('ij,ij->i', self.flows_px, self.flows_px)
+        along = np.einsum('ij,ij->i', self.offsets_px, self.flows_px)  # times the flow
+        return np.where(squared >= _MIN_FLOW_PX ** 2, 1.0 + along / np.maximum(squared, 1e-18),
+                        np.nan)
 
     def short(self):
         """Mask: observations that kept less than half of their true flow (of 3 px or more)."""
