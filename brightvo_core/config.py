@@ -232,6 +232,14 @@ class BackendConfig:
     moving_start_velocity_sigma_m_s: float = 1.0
     prior_gyro_bias_sigma_rad_s: float = 5e-3
     prior_accel_bias_sigma_m_s2: float = 0.1
+    # One camera + IMU on feature tracks alone (not hybrid, whose network measures the
+    # scale): the published position covariance is this times the smoother's. The scale
+    # rests on the tracks' flow, and in the dark KLT's tracks keep a few percent less of it
+    # than the truth (session 27), a bias that no factor models and the smoother's marginal
+    # therefore leaves out. Calibrated on the 60 s drives of seeds 1-8 (day, dusk, night):
+    # their mean position NEES 5.24 -> 3, the value of a consistent estimator; checked on
+    # seeds 9-16 (README, session 28)
+    mono_position_variance_scale: float = 1.75
     init_window_s: float = 1.0
     # one camera + IMU from a moving start (backend.inertial_alignment): the first tracks are
     # solved for scale, gravity, velocity and biases over a window of vi_align_min_window_s

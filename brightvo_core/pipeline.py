@@ -81,7 +81,8 @@ class VioPipeline:
         self._R_imu_cam = (np.linalg.inv(e.T_body_imu) @ e.T_body_cam)[:3, :3]
         if self._tracks is not None:
             self.smoother.use_landmarks(
-                self.frontend.landmark_window(config.extrinsics.T_body_cam))
+                self.frontend.landmark_window(config.extrinsics.T_body_cam),
+                scale_measured=self._network_pose is not None)
         # keyframes with tracks: in a turn every frame passes the parallax test, and the IMU
         # bridges the frames between; without IMU the keyframes are all that chains the window.
         # Only while landmarks carry the window: where few are seen (midnight), each keyframe's

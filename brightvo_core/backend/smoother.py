@@ -88,12 +88,19 @@ class SlidingWindowSmoother:
         self.recoveries = 0
         self.rejected_directions = 0  # direction-only motions that disagreed with the IMU
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
+        self._scale_from_tracks = False  # one camera's tracks alone give the scale
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
         self._landmarks_carried = False  # the newest keyframe's landmarks were its measurement
 
-    def use_landmarks(self, window):
-        """Take visual measurements as landmarks of feature tracks (a LandmarkWindow)."""
+    def use_landmarks(self, window, scale_measured=False):
+        """
+        Take visual measurements as landmarks of feature tracks (a LandmarkWindow).
+
+        ``scale_measured``: another sensor model measures each pair's metric motion (the
+        hybrid front end's network), so one camera's scale does not rest on the tracks alone.
+        """
         self.landmarks = window
+        self._scale_from_tracks = not window.stereo and not scale_measured
 
     @property
     def initialised(self):
@@ -319,8 +326,10 @@ class SlidingWindowSmoother:
         try:
             self._update(graph, values, k, t_ns, remove, point_stamps)
             if seen is not None:
-                self.landmarks.placed(
-                    list(self._smoother.getISAM2Result().getNewFactorsIndices())[first_landmark:])
+                # the landmark factors' slots, and only theirs (a factor added after them
+                # would otherwise be taken for one, and removed with its point)
+                self.landmarks.placed(list(self._smoother.getISAM2Result().getNewFactorsIndices())
+                                      [first_landmark:first_landmark + len(factors)])
             start = time.perf_counter()
             self._read(k, t_ns)
             self.timings.record('read back', start)
@@ -471,7 +480,7 @@ class SlidingWindowSmoother:
         last = self._last
         T = last.nav.pose().matrix()
         R = T[:3, :3]
-        pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R, last.pose_covariance))
+        pose_cov = self._published_covariance(R, last.pose_covariance)
         twist_cov = np.eye(6) * _UNKNOWN_VARIANCE
         twist_cov[:3, :3] = R.T @ self._velocity_cov @ R  # linear part in the body frame
         return StateEstimate(last.t_ns, T, last.nav.velocity(), pose_cov,
@@ -505,12 +514,28 @@ class SlidingWindowSmoother:
         in the new body tangent).
         """
         last = self._last
-        pose_cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(T[:3, :3], cov_body))
+        pose_cov = self._published_covariance(T[:3, :3], cov_body)
         T_odom, yaw_var = self._odom.reached(last.nav.pose().matrix(), T, cov_rel)
         return StateEstimate(t_ns, T, velocity, pose_cov, last.bias.gyroscope(),
                              last.bias.accelerometer(), status, T_odom_body=T_odom,
                              odom_covariance_ros=self._odom.covariance(T, pose_cov, T_odom,
                                                                        yaw_var))
+
+    def _published_covariance(self, R_world_body, cov_body):
+        """
+        Return a pose's covariance as published (ROS order, world axes).
+
+        Where one camera's tracks alone give the scale, the position block is scaled by
+        ``mono_position_variance_scale`` (a congruence: the matrix stays positive definite):
+        the scale rests on the tracks' flow, whose bias in the dark no factor models
+        (BackendConfig says more).
+        """
+        cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R_world_body, cov_body))
+        if not self._scale_from_tracks:
+            return cov
+        scale = np.ones(6)
+        scale[:3] = np.sqrt(self.backend.mono_position_variance_scale)
+        return cov * np.outer(scale, scale)
 
     def health_problem(self, state):
         """Return a reason to reset when the estimate is implausible, else None."""

@@ -96,6 +96,42 @@ def test_the_window_stays_bounded():
     assert len(slots) > 50 and slots.max() < 2 * live.max(), (slots.max(), live.max())
 
 
+def published(frontend, mono, scale):
+    """Run the day sample bag with ``mono_position_variance_scale``: its states by stamp."""
+    path = ROOT / 'bags' / 'sim_day.mcap'
+    config = runner.bag_extrinsics(path, load_config(ROOT / 'config' / 'sim.yaml'))
+    config = dataclasses.replace(config, backend=dataclasses.replace(
+        config.backend, mono_position_variance_scale=scale))
+    result = runner.run_pass(path, config, runner.make_frontend(frontend, path, config,
+                                                                mono=mono))
+    return {s.t_ns: s for s in result.states}
+
+
+@pytest.mark.parametrize('frontend, mono, inflated', [
+    ('tracks', True, True), ('tracks', False, False),
+    ('hybrid', True, False)])  # the network measures one camera's scale: not inflated
+def test_one_cameras_published_position_covariance_is_scaled_and_nothing_else(
+        frontend, mono, inflated):
+    # output only: the same estimates, and where one camera's tracks alone give the scale
+    # the position block (and its correlations, by the root) times the scale
+    plain, scaled = published(frontend, mono, 1.0), published(frontend, mono, 4.0)
+    assert plain.keys() == scaled.keys() and len(plain) > 100
+    factor = np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0]) if inflated else np.ones(6)
+    for t, state in plain.items():
+        np.testing.assert_array_equal(scaled[t].T_world_body, state.T_world_body)
+        np.testing.assert_array_equal(scaled[t].T_odom_body, state.T_odom_body)
+        np.testing.assert_allclose(scaled[t].pose_covariance_ros,
+                                   state.pose_covariance_ros * np.outer(factor, factor),
+                                   rtol=1e-9, atol=1e-15)
+    # the odom covariance adds the odom pose's offset to the estimate's: it grows, by less
+    odom = [np.trace(scaled[t].odom_covariance_ros[:3, :3])
+            / np.trace(state.odom_covariance_ros[:3, :3]) for t, state in plain.items()]
+    if inflated:
+        assert 1.0 < np.median(odom) <= 4.0 + 1e-9, np.median(odom)
+    else:
+        np.testing.assert_allclose(odom, 1.0)
+
+
 def frame(index, ids, points, right_x=None, age=5):
     # age: frames the tracks were followed before (old enough to start points, by default)
     points = np.asarray(points, float)
