@@ -149,11 +149,16 @@ class _TrainingNet(torch.nn.Module):
 
 
 def flow_scale(sequences):
-    """Spread (RMS, pixels) of the valid flow targets; 1 where no sequence has depth."""
+    """
+    Spread (RMS, pixels) of the valid flow targets, at least 1; 1 where no sequence has depth.
+
+    The floor: drives that only stand (a short one from rest) have no flow at all, and the
+    loss divides the targets by this (it was nan at the first step).
+    """
     flows = [seq.flow.float().permute(0, 2, 3, 1)[seq.flow_valid] for seq in sequences
              if seq.flow is not None]
     flows = torch.cat(flows) if flows else torch.zeros(0, 2)
-    return float(flows.square().mean().sqrt()) if len(flows) else 1.0
+    return max(float(flows.square().mean().sqrt()), 1.0) if len(flows) else 1.0
 
 
 class _Distributed:

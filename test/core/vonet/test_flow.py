@@ -26,7 +26,7 @@ from brightvo_core.vonet.checkpoint import load_checkpoint
 from brightvo_core.vonet.config import ModelConfig
 from brightvo_core.vonet.data import PairDataset, SequencePairs
 from brightvo_core.vonet.flow import cell_grid, FlowHead, pair_flow
-from brightvo_core.vonet.training import train, TrainConfig
+from brightvo_core.vonet.training import flow_scale, train, TrainConfig
 import cv2
 import numpy as np
 import pytest
@@ -102,6 +102,22 @@ def test_pairs_carry_flow_where_the_sequence_has_depth(drive, tmp_path):
              tmp_path / 'plain')
     *_, valid = PairDataset([SequencePairs.load(f'{tmp_path / "plain"}:00', 32, 96)])[3]
     assert valid.shape == (8, 24) and not valid.any()
+
+
+def test_drives_that_only_stand_train_with_the_flow_loss(tmp_path):
+    # a 2 s drive from rest has no flow at all: its spread is 0, and the loss divides by it
+    simulate(SimulationSpec('day', duration_s=2.0, seed=8, scale=0.25, stereo=False,
+                            depth=True), tmp_path / 'still')
+    seq = SequencePairs.load(f'{tmp_path / "still"}:00', 32, 96)
+    assert seq.flow_valid.any() and not seq.flow[seq.flow_valid.unsqueeze(1).expand_as(
+        seq.flow)].abs().max() > 0.5
+    assert flow_scale([seq]) == 1.0
+    spec = f'{tmp_path / "still"}:00'
+    assert main(['train', '--train', spec, '--out', str(tmp_path / 'run'), '--height', '32',
+                 '--width', '96', '--batch-size', '4', '--epochs', '1', '--augment', '0',
+                 '--flow-weight', '1']) == 0
+    with open(tmp_path / 'run' / 'metrics.csv', newline='') as stream:
+        assert all(np.isfinite(float(r['train_loss'])) for r in csv.DictReader(stream))
 
 
 def test_the_head_puts_each_tokens_cells_under_its_patch():
