@@ -88,7 +88,7 @@ class SlidingWindowSmoother:
         self.recoveries = 0
         self.rejected_directions = 0  # direction-only motions that disagreed with the IMU
         self.landmarks = None        # a LandmarkWindow, when the front end keeps tracks
-        self._scale_from_tracks = False  # one camera's tracks alone give the scale
+        self._position_scale = None  # published covariance's factor (_published_covariance)
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
         self._landmarks_carried = False  # the newest keyframe's landmarks were its measurement
 
@@ -100,7 +100,11 @@ class SlidingWindowSmoother:
         hybrid front end's network), so one camera's scale does not rest on the tracks alone.
         """
         self.landmarks = window
-        self._scale_from_tracks = not window.stereo and not scale_measured
+        self._position_scale = None
+        if not window.stereo and not scale_measured:  # one camera's tracks alone: the scale
+            root = np.ones(6)
+            root[:3] = np.sqrt(self.backend.mono_position_variance_scale)
+            self._position_scale = np.outer(root, root)
 
     @property
     def initialised(self):
@@ -531,11 +535,7 @@ class SlidingWindowSmoother:
         (BackendConfig says more).
         """
         cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R_world_body, cov_body))
-        if not self._scale_from_tracks:
-            return cov
-        scale = np.ones(6)
-        scale[:3] = np.sqrt(self.backend.mono_position_variance_scale)
-        return cov * np.outer(scale, scale)
+        return cov if self._position_scale is None else cov * self._position_scale
 
     def health_problem(self, state):
         """Return a reason to reset when the estimate is implausible, else None."""
