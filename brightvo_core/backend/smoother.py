@@ -548,7 +548,12 @@ class SlidingWindowSmoother:
         if np.abs(state.accel_bias_m_s2).max() > b.max_accel_bias_m_s2:
             return f'accelerometer bias {np.abs(state.accel_bias_m_s2).max():.2f} m/s^2 out of ' \
                    'bounds'
-        sigma = float(np.sqrt(np.max(np.diag(state.pose_covariance_ros)[:3])))
+        # the smoother's own uncertainty, not the published one: one camera's scaling of the
+        # published covariance must not move the point at which the estimate is given up
+        variances = np.diag(state.pose_covariance_ros)[:3]
+        if self._position_scale is not None:
+            variances = variances / np.diag(self._position_scale)[:3]
+        sigma = float(np.sqrt(np.max(variances)))
         if not np.isfinite(sigma) or sigma > b.max_position_sigma_m:
             return f'position uncertainty {sigma:.1f} m blew up'
         return None

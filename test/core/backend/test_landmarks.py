@@ -30,6 +30,7 @@ from brightvo_core.backend.landmarks import LandmarkConfig, LandmarkWindow
 from brightvo_core.backend.smoother import SlidingWindowSmoother
 from brightvo_core.config import BackendConfig, BrightVOConfig, load_config
 from brightvo_core.tracking import TrackedFrame
+from brightvo_core.types import StateEstimate
 from conftest import shared_path
 import gtsam
 from gtsam.symbol_shorthand import L, X
@@ -435,3 +436,24 @@ def test_stereo_points_relinearise_later_than_the_states(baseline_m, point_relin
     linearised = isam.getLinearizationPoint()
     assert np.linalg.norm(linearised.atPose3(X(0)).translation()) < 1e-6
     assert (np.linalg.norm(linearised.atPoint3(L(0))) < 1e-6) == point_relinearised
+
+
+@pytest.mark.parametrize('baseline_m', [0.0, 0.5])
+def test_the_blow_up_check_reads_the_smoothers_own_position_sigma(baseline_m):
+    # one camera publishes its position variance x mono_position_variance_scale; the reset at
+    # backend.max_position_sigma_m must come where the smoother's own sigma passes it, the same
+    # with one camera as with two
+    config = BrightVOConfig()
+    scale = config.backend.mono_position_variance_scale
+    smoother = SlidingWindowSmoother(config)
+    smoother.use_landmarks(LandmarkWindow(np.diag([400.0, 400.0, 1.0]), np.eye(4), baseline_m))
+    published = 1.0 if baseline_m else scale
+    limit = config.backend.max_position_sigma_m
+
+    def problem(own_sigma_m):
+        covariance = np.eye(6) * 1e-4
+        covariance[:3, :3] = np.eye(3) * own_sigma_m ** 2 * published
+        return smoother.health_problem(StateEstimate(0, np.eye(4), np.zeros(3), covariance))
+
+    assert problem(0.9 * limit) is None
+    assert 'blew up' in problem(1.1 * limit)
