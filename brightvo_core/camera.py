@@ -151,7 +151,8 @@ class Camera:
         J = np.kron(np.eye(2), self.R.T)  # [rot, trans] tangents turn with the frame
         return RelativePose(relative.t_prev_ns, relative.t_cur_ns,
                             np.linalg.inv(S) @ relative.T_cprev_ccur @ S,
-                            J @ relative.covariance_rot_trans @ J.T, relative.metric)
+                            J @ relative.covariance_rot_trans @ J.T, relative.metric,
+                            relative.learned)
 
 
 def points_from_disparity(K, baseline_m, points, right_x):

@@ -298,6 +298,19 @@ class BackendConfig:
     gnss_align_distance_m: float = 30.0
     gnss_min_sigma_m: float = 0.3
     gnss_max_time_offset_s: float = 0.06
+    # A learned front end's translation scale errs slowly, over seconds, by more than its
+    # per-pair covariance says (RelativePose.learned). With network_scale_sigma > 0 the
+    # smoother estimates it: a state s per keyframe, the true translation read as (1 + s)
+    # times the learned one, s a first-order Gauss-Markov process of this stationary
+    # sigma and correlation time (backend.network_scale). A stereo rig's landmarks teach
+    # it while they carry, the IMU without tracks; with one camera's tracks, or none
+    # carrying, it holds. For a network whose scale is off by a steady factor (another
+    # camera than it was trained on): a 20 % short network, simulated, was learned to 2 %
+    # in 30 s, position error 3x smaller. With the demo network on the simulator's drives
+    # it made hybrid worse on every held-out drive (README, session 30), so it is off.
+    # 0: off
+    network_scale_sigma: float = 0.0
+    network_scale_time_s: float = 100.0
 
     def validate(self):
         if self.factorization not in ('QR', 'CHOLESKY'):
@@ -307,7 +320,11 @@ class BackendConfig:
             raise ConfigError(f'backend.mode: {self.mode!r} not in {BACKEND_MODES}')
         _check_positive('backend', self, [f.name for f in dataclasses.fields(self)
                                           if f.name not in ('factorization', 'mode',
-                                                            'vi_align_max_wait_s')])
+                                                            'vi_align_max_wait_s',
+                                                            'network_scale_sigma')])
+        if self.network_scale_sigma < 0:
+            raise ConfigError('backend.network_scale_sigma: must be >= 0 (0: off), got '
+                              f'{self.network_scale_sigma}')
         if self.vi_align_max_wait_s < 0:
             raise ConfigError('backend.vi_align_max_wait_s: must be >= 0 (0: no alignment), '
                               f'got {self.vi_align_max_wait_s}')

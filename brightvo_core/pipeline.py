@@ -79,6 +79,8 @@ class VioPipeline:
         self._expect_rotation = getattr(self.frontend, 'expect_rotation', None)
         e = config.extrinsics
         self._R_imu_cam = (np.linalg.inv(e.T_body_imu) @ e.T_body_cam)[:3, :3]
+        if getattr(self.frontend, 'learned', False):
+            self.smoother.use_network_scale()
         if self._tracks is not None:
             self.smoother.use_landmarks(
                 self.frontend.landmark_window(config.extrinsics.T_body_cam),

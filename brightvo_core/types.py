@@ -226,6 +226,9 @@ class RelativePose:
     T_cprev_ccur) because its only consumer is the smoother. ``metric`` False: a monocular
     front end knows the translation's direction only; the translation is then a unit vector
     and its covariance describes the direction (the smoother takes the length from the IMU).
+    ``learned``: from a learned sensor model (the network), whose translation's scale errs
+    slowly, over seconds, in a way its per-pair covariance cannot say; the smoother can
+    estimate that scale (``backend.network_scale_sigma``).
     """
 
     t_prev_ns: int
@@ -233,6 +236,7 @@ class RelativePose:
     T_cprev_ccur: np.ndarray
     covariance_rot_trans: np.ndarray
     metric: bool = True
+    learned: bool = False
 
     def __post_init__(self):
         _check_time(self.t_prev_ns, 't_prev_ns')

@@ -43,7 +43,7 @@ class NoisyTruthFrontend:
 
     def __init__(self, poses_by_t_ns, T_body_cam, rot_sigma_rad=1e-3, trans_sigma_m=0.003,
                  trans_fraction=0.03, scale_walk_per_sqrt_s=0.01, scale_limit=0.05, seed=0,
-                 drop=()):
+                 drop=(), learned=False):
         self.poses = poses_by_t_ns
         self.T_body_cam = T_body_cam
         self.rot_sigma, self.trans_sigma = rot_sigma_rad, trans_sigma_m
@@ -52,6 +52,7 @@ class NoisyTruthFrontend:
         self.scale_error = 0.0
         self.rng = np.random.default_rng(seed)
         self.drop = set(drop)
+        self.learned = learned  # poses flagged as a network's (RelativePose.learned)
 
     def estimate(self, previous, current):
         if current.t_ns in self.drop:
@@ -69,7 +70,7 @@ class NoisyTruthFrontend:
                                (1 + self.scale_error) * step
                                + self.rng.normal(0, trans_sigma, 3))
         cov = np.diag([self.rot_sigma ** 2] * 3 + [trans_sigma ** 2] * 3)
-        return RelativePose(previous.t_ns, current.t_ns, noisy, cov)
+        return RelativePose(previous.t_ns, current.t_ns, noisy, cov, learned=self.learned)
 
 
 @dataclass

@@ -15,7 +15,9 @@
 """
 Sliding-window smoothing over keyframes with GTSAM's incremental fixed-lag smoother.
 
-Keys X(k), V(k), B(k): body pose in the odom frame, world velocity, IMU bias at keyframe k.
+Keys X(k), V(k), B(k): body pose in the odom frame, world velocity, IMU bias at keyframe k;
+S(k), with a learned front end and ``backend.network_scale_sigma`` > 0: the error of its
+translation's scale (backend.network_scale).
 Between consecutive keyframes: a CombinedImuFactor when IMU covers the interval, the front
 end's relative pose (mapped from the camera into the body frame) when it has one, and
 zero-velocity / no-motion factors while the vehicle stands still. With a front end that keeps
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 import logging
 import time
 
-from brightvo_core.backend import noise
+from brightvo_core.backend import network_scale, noise
 from brightvo_core.backend.initialisation import start_jacobian
 from brightvo_core.backend.odom import OdomChain
 from brightvo_core.errors import EstimatorError
@@ -41,7 +43,7 @@ from brightvo_core.imu.preintegration import preintegrate, preintegration_params
 from brightvo_core.timing import StageTimings
 from brightvo_core.types import EstimatorStatus, StateEstimate
 import gtsam
-from gtsam.symbol_shorthand import B, V, X
+from gtsam.symbol_shorthand import B, S, V, X
 import numpy as np
 
 LOG = logging.getLogger(__name__)
@@ -52,6 +54,7 @@ _RECOVERY_INFLATION = 10.0
 # the joint prior holds the tilt; the pose prior's own roll and pitch add nothing to it
 _FREE_TILT_RAD = 1e3
 _DIRECTION_GATE_SIGMAS = 3.0  # a direction-only motion this far from the prediction is left out
+_HELD_SCALE_SIGMA = 1e-4  # the network's scale where no landmarks carry: held (_scale_factors)
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,7 @@ class SlidingWindowSmoother:
         self._position_scale = None  # published covariance's factor (_published_covariance)
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
         self._landmarks_carried = False  # the newest keyframe's landmarks were its measurement
+        self._scale = None  # the network's scale error at the newest keyframe, when modelled
 
     def use_landmarks(self, window, scale_measured=False):
         """
@@ -105,6 +109,20 @@ class SlidingWindowSmoother:
             root = np.ones(6)
             root[:3] = np.sqrt(self.backend.mono_position_variance_scale)
             self._position_scale = np.outer(root, root)
+
+    def use_network_scale(self):
+        """Estimate a learned front end's scale error S(k) (``backend.network_scale_sigma``)."""
+        if self.backend.network_scale_sigma > 0:
+            self._scale = 0.0
+
+    @property
+    def network_scale(self):
+        """
+        Return what the learned front end's translations are multiplied by to be true, or None.
+
+        At the newest keyframe; None unless the scale is modelled (``use_network_scale``).
+        """
+        return None if self._scale is None else 1.0 + self._scale
 
     @property
     def initialised(self):
@@ -151,6 +169,7 @@ class SlidingWindowSmoother:
         thresholds = gtsam.ISAM2ThresholdMap()
         # every kind of key in the graph needs an entry (GTSAM looks them up unchecked)
         for kind, dim, value in (('x', 6, common), ('v', 3, common), ('b', 6, common),
+                                 ('s', 1, common),
                                  ('l', 3, self.backend.stereo_point_relinearize_m)):
             thresholds.insert((kind, np.full(dim, value)))
         return thresholds
@@ -179,7 +198,12 @@ class SlidingWindowSmoother:
         self._stamps = {}
         if self.landmarks is not None:
             self.landmarks.clear()
-        self._update(priors, _state_values(index, pose, velocity, bias), index, t_ns)
+        values = _state_values(index, pose, velocity, bias)
+        if self._scale is not None:  # what the scale was is kept; how well, not
+            priors.add(network_scale.prior_factor(index, self._scale,
+                                                  self.backend.network_scale_sigma))
+            values.insert(S(index), np.array([self._scale]))
+        self._update(priors, values, index, t_ns)
         self._read(index, t_ns)
 
     def body_motion(self, relative_pose):
@@ -307,6 +331,10 @@ class SlidingWindowSmoother:
                                    >= self.landmarks.config.min_observations)
         if between is not None and not self._landmarks_carried:
             graph.add(between)
+        if self._scale is not None:
+            values.insert(S(k), np.array([self._scale]))
+            for factor in self._scale_factors(k, dt_s):
+                graph.add(factor)
         if still:
             graph.add(gtsam.PriorFactorVector(V(k), np.zeros(3),
                                               noise.zero_velocity(self.backend, settled)))
@@ -366,10 +394,32 @@ class SlidingWindowSmoother:
                 self.rejected_directions += 1
                 return None
             T_body, cov_body = self.direction_only_motion(relative_pose, T_predicted)
-        factor = gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body),
-                                          noise.pose_from_covariance(cov_body,
-                                                                     self.backend.vo_min_sigma))
-        return factor, T_body
+        pose_noise = noise.pose_from_covariance(cov_body, self.backend.vo_min_sigma)
+        if relative_pose.learned and relative_pose.metric and self._scale is not None:
+            along = self.T_body_cam[:3, :3] @ relative_pose.T_cprev_ccur[:3, 3]
+            return network_scale.scaled_between(X(k - 1), X(k), k, T_body, along,
+                                                pose_noise), T_body
+        return gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(T_body), pose_noise), T_body
+
+    def _scale_factors(self, k, dt_s):
+        """
+        Return S(k)'s factors: the process from S(k-1); with tracks, a hold unless they carry.
+
+        A stereo rig's landmarks measure the same motion as the network, metric, so while
+        they carry the window tells the network's scale. Where they do not (midnight), only
+        the IMU would, and it mistook its own bias for the scale: six 60 s midnight drives,
+        `hybrid`, 5.08 -> 5.32 m mean ATE with the scale free there. One camera's tracks
+        take their scale from the network and the IMU, so freed the scale drifted (held-out
+        drives, 0.39 -> 1.02 m by day). So it holds what a stereo rig's tracks taught it.
+        Without tracks (the network's front end alone) the IMU is all there is to teach it.
+        """
+        b = self.backend
+        factors = [network_scale.process_factor(k, dt_s, b.network_scale_sigma,
+                                                b.network_scale_time_s)]
+        taught = self.landmarks is not None and self.landmarks.stereo and self._landmarks_carried
+        if self.landmarks is not None and not taught:
+            factors.append(network_scale.prior_factor(k, self._scale, _HELD_SCALE_SIGMA))
+        return factors
 
     def _landmark_measurements(self, k, t_ns, tracks, pose):
         """
@@ -405,7 +455,8 @@ class SlidingWindowSmoother:
 
     def _update(self, graph, values, index, t_ns, remove=(), point_stamps=None):
         stamps = gtsam.FixedLagSmootherKeyTimestampMap()
-        for key in (X(index), V(index), B(index)):
+        keys = (X(index), V(index), B(index)) + ((S(index),) if self._scale is not None else ())
+        for key in keys:
             stamps.insert((key, t_ns * 1e-9))
         for key, stamp_ns in (point_stamps or {}).items():
             stamps.insert((key, stamp_ns * 1e-9))
@@ -424,6 +475,8 @@ class SlidingWindowSmoother:
         self._advance_odom(previous, pose, joint, dt_s)
         velocity = sm.calculateEstimateVector(V(index))
         bias = sm.calculateEstimateConstantBias(B(index))
+        if self._scale is not None:
+            self._scale = float(sm.calculateEstimateVector(S(index))[0])
         # X(k)'s marginal is a block of the joint: one covariance query less a keyframe
         self._last = Keyframe(index, t_ns, gtsam.NavState(pose, velocity), bias,
                               joint[6:12, 6:12].copy())
@@ -563,6 +616,8 @@ class SlidingWindowSmoother:
         self._last = None
         self._stamps = {}
         self._landmarks_carried = False
+        if self._scale is not None:
+            self._scale = 0.0  # a reset may be the scale's doing: start again from none
         if self.landmarks is not None:
             self.landmarks.clear()
 

@@ -35,6 +35,7 @@ class HybridFrontend:
 
     name = 'hybrid'
     metric = True  # the network measures translation with its length
+    learned = True  # its poses' scale errs slowly (RelativePose.learned)
 
     def __init__(self, tracks, network):
         """``tracks``: a TrackFrontend; ``network``: a NetworkFrontend on the same left camera."""
@@ -97,4 +98,5 @@ def _chain(first, second):
     """Return the RelativePose of two consecutive ones (first's start to second's end)."""
     T, cov = compose_with_covariance(first.T_cprev_ccur, first.covariance_rot_trans,
                                      second.T_cprev_ccur, second.covariance_rot_trans)
-    return RelativePose(first.t_prev_ns, second.t_cur_ns, T, cov)
+    return RelativePose(first.t_prev_ns, second.t_cur_ns, T, cov,
+                        learned=first.learned and second.learned)

@@ -32,6 +32,7 @@ class NetworkFrontend:
 
     name = 'brightvo'
     metric = True
+    learned = True  # its poses' scale errs slowly (RelativePose.learned)
 
     def __init__(self, predictor, camera=None):
         self.predictor = predictor
@@ -49,7 +50,8 @@ class NetworkFrontend:
         T = make_transform(so3_exp(pose[3:]), pose[:3])
         # the network predicts [t, r]; the smoother wants [rotation, translation]
         covariance = np.diag(np.concatenate([variance[3:], variance[:3]]))
-        relative = RelativePose(previous.t_ns, current.t_ns, T, covariance, metric=True)
+        relative = RelativePose(previous.t_ns, current.t_ns, T, covariance, metric=True,
+                                learned=True)
         return relative if self.camera is None else self.camera.to_raw(relative)
 
     def _image(self, frame):

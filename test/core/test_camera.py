@@ -157,6 +157,9 @@ def test_motion_in_rectified_coordinates_comes_back_in_the_raw_camera():
     np.testing.assert_allclose(back.T_cprev_ccur, T_raw, atol=1e-12)
     J = np.kron(np.eye(2), R_rect_raw)
     np.testing.assert_allclose(J @ back.covariance_rot_trans @ J.T, cov_rect, atol=1e-15)
+    assert not back.learned
+    # a network's pose stays a network's (the smoother may model its scale)
+    assert camera.to_raw(RelativePose(0, 1, T_rect, cov_rect, learned=True)).learned
 
 
 @pytest.mark.parametrize('model, d, message', [

@@ -76,6 +76,7 @@ def test_the_network_is_chained_from_the_keyframe(network):
                                step_01.T_cprev_ccur @ step_12.T_cprev_ccur, atol=1e-6)
     assert np.all(np.diag(second.covariance_rot_trans)
                   > np.diag(step_12.covariance_rot_trans))
+    assert first.learned and second.learned  # chained, still the network's
     # a new keyframe at f[2]: the chain starts again from it
     third = network_of(hybrid, hybrid.estimate(f[2], f[3]))
     np.testing.assert_allclose(third.T_cprev_ccur, plain.estimate(f[2], f[3]).T_cprev_ccur,
@@ -90,7 +91,7 @@ def test_where_the_tracks_find_nothing_the_network_carries(network):
     frames = noise_frames(4)
     hybrid = build_frontend('hybrid', CAMERA, network=network)
     carried = [hybrid.estimate(a, b) for a, b in itertools.pairwise(frames)]
-    assert all(r is not None and r.metric for r in carried)
+    assert all(r is not None and r.metric and r.learned for r in carried)
     assert hybrid.network_pose() is None  # never the same measurement twice
     assert hybrid.counters['frames the network carried'] == 3
     assert hybrid.metric and not hybrid.stereo
