@@ -23,13 +23,17 @@ last 1,000 keyframes, their ratio, and the peak RSS at a quarter, half and all o
 With ``--bag`` (a long drive from ``brightvo simulate --duration 1000``): runs it as
 ``brightvo run`` does with ``--frontend`` (default tracks), and prints the same for each
 frame's whole cost (front end included) over its first and last 1,000 frames, and for the
-smoother's updates over its first and last 1,000 keyframes. Run from the project root:
+smoother's updates over its first and last 1,000 keyframes. Both print the pauses of Python's
+garbage collector (a suspect for the p99; session 30, the 60 s day drive with --bag: 74
+young-generation collections, 17 ms in all, none over 1.7 ms, and one full collection of
+16 ms, from start-up on, so it may fall in the imports). Run from the project root:
 
     .venv/bin/python benchmarks/smoother_cost.py [--duration 1000]
     .venv/bin/python benchmarks/smoother_cost.py --bag runs/long_day/sim.mcap [--mono]
 """
 
 import argparse
+import gc
 from pathlib import Path
 import resource
 import sys
@@ -46,8 +50,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def main():
     # the ground-truth front end is a test helper: for tests and benchmarks, never the CLI
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
-    from simulated_drive import make_drive, NoisyTruthFrontend
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--duration', type=float, default=1000.0)
     parser.add_argument('--bag', help='a long simulated drive: its real front end instead')
@@ -55,8 +57,40 @@ def main():
     parser.add_argument('--mono', action='store_true')
     parser.add_argument('--config', default=str(ROOT / 'config' / 'sim.yaml'))
     args = parser.parse_args()
-    if args.bag:
-        return over_bag(args)
+    pauses = collector_pauses()
+    try:
+        if args.bag:
+            return over_bag(args)
+        return over_drive(args)
+    finally:
+        report_pauses(pauses)
+
+
+def collector_pauses():
+    """Record each garbage collection's pause (ms) by generation, from now on."""
+    pauses, started = {0: [], 1: [], 2: []}, [0.0]
+
+    def callback(phase, info):
+        if phase == 'start':
+            started[0] = time.perf_counter()
+        else:
+            pauses[info['generation']].append((time.perf_counter() - started[0]) * 1e3)
+
+    gc.callbacks.append(callback)
+    return pauses
+
+
+def report_pauses(pauses):
+    for generation, values in pauses.items():
+        if values:
+            print(f'garbage collector, generation {generation}: {len(values)} collections, '
+                  f'longest {max(values):.2f} ms, {sum(values):.0f} ms in all')
+
+
+def over_drive(args):
+    """Run the ground-truth-plus-noise front end over a simulated drive of ``args.duration``."""
+    from simulated_drive import make_drive, NoisyTruthFrontend
+
     config = BrightVOConfig()
     start = time.perf_counter()
     drive = make_drive(config, args.duration, seed=11)
