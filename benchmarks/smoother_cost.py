@@ -24,9 +24,10 @@ With ``--bag`` (a long drive from ``brightvo simulate --duration 1000``): runs i
 ``brightvo run`` does with ``--frontend`` (default tracks), and prints the same for each
 frame's whole cost (front end included) over its first and last 1,000 frames, and for the
 smoother's updates over its first and last 1,000 keyframes. Both print the pauses of Python's
-garbage collector (a suspect for the p99; session 30, the 60 s day drive with --bag: 74
-young-generation collections, 17 ms in all, none over 1.7 ms, and one full collection of
-16 ms, from start-up on, so it may fall in the imports). Run from the project root:
+garbage collector from start-up on (a suspect for the p99; session 30, the 60 s day drive
+with --bag: 74 young-generation collections, 17 ms in all, none over 1.7 ms, and one full
+collection of 16 ms; counted from after the imports, the run itself had 37 young ones, 9 ms
+in all, and no full one: not the p99's cause). Run from the project root:
 
     .venv/bin/python benchmarks/smoother_cost.py [--duration 1000]
     .venv/bin/python benchmarks/smoother_cost.py --bag runs/long_day/sim.mcap [--mono]
