@@ -79,12 +79,13 @@ def scaled_between(key_from, key_to, k, T_body, along_body, pose_noise):
     def error(this, values, jacobians):
         s = values.atVector(S(k))[0]
         factor = measured(s)
-        e = factor.unwhitenedError(values)
-        if jacobians is not None:
-            A, _ = factor.linearize(values).jacobian()
-            jacobians[0], jacobians[1] = A[:, :6], A[:, 6:]
-            step = measured(s + _STEP).unwhitenedError(values)
-            jacobians[2] = ((step - e) / _STEP).reshape(6, 1)
+        if jacobians is None:
+            return factor.unwhitenedError(values)
+        A, b = factor.linearize(values).jacobian()  # unit noise: b is minus the error
+        e = -b
+        jacobians[0], jacobians[1] = A[:, :6], A[:, 6:]
+        step = measured(s + _STEP).unwhitenedError(values)
+        jacobians[2] = ((step - e) / _STEP).reshape(6, 1)
         return e
 
     return gtsam.CustomFactor(pose_noise, [key_from, key_to, S(k)], error)

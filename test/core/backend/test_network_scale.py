@@ -95,17 +95,26 @@ def test_a_negative_scale_sigma_is_refused():
         bad.validate()
 
 
-def _run(sigma, seed):
-    """Fuse a 30 s drive whose learned poses read 0.8 of the true translation with IMU."""
+def _short_network(sigma, seed, frontend_type=NoisyTruthFrontend):
+    """
+    Fuse a 30 s drive whose learned poses read 0.8 of the true translation with IMU.
+
+    Returns the pipeline, the drive and the states.
+    """
     config = BrightVOConfig()
     config = dataclasses.replace(config, backend=dataclasses.replace(
         config.backend, network_scale_sigma=sigma, network_scale_time_s=100.0))
     drive = make_drive(config, 30.0, seed=seed)
-    frontend = NoisyTruthFrontend(drive.truth, config.extrinsics.T_body_cam, seed=seed,
-                                  scale_walk_per_sqrt_s=0.0, scale_limit=0.3, learned=True)
+    frontend = frontend_type(drive.truth, config.extrinsics.T_body_cam, seed=seed,
+                             scale_walk_per_sqrt_s=0.0, scale_limit=0.3, learned=True)
     frontend.scale_error = -0.2
     pipeline = VioPipeline(config, frontend)
-    states = run_pipeline(pipeline, drive)
+    return pipeline, drive, run_pipeline(pipeline, drive)
+
+
+def _run(sigma, seed):
+    """Return the pipeline, position RMS error and mean NEES of ``_short_network``."""
+    pipeline, drive, states = _short_network(sigma, seed)
     stamps = sorted(states)
     est = Trajectory(np.stack([states[t].T_world_body for t in stamps]), stamps)
     ref = Trajectory(np.stack([drive.truth[t] for t in stamps]), stamps)
@@ -144,14 +153,6 @@ class _DarkTracks(NoisyTruthFrontend):
 
 def test_where_tracks_see_nothing_the_scale_holds():
     """Midnight: the IMU alone mistook its bias for the scale, so the scale holds (smoother)."""
-    config = BrightVOConfig()
-    config = dataclasses.replace(config, backend=dataclasses.replace(
-        config.backend, network_scale_sigma=0.1, network_scale_time_s=100.0))
-    drive = make_drive(config, 30.0, seed=1)
-    frontend = _DarkTracks(drive.truth, config.extrinsics.T_body_cam, seed=1,
-                           scale_walk_per_sqrt_s=0.0, scale_limit=0.3, learned=True)
-    frontend.scale_error = -0.2
-    pipeline = VioPipeline(config, frontend)
-    run_pipeline(pipeline, drive)
+    pipeline, _, _ = _short_network(0.1, 1, _DarkTracks)
     # free, the same drive's scale reached 1.23 (the test above)
     assert pipeline.smoother.network_scale == pytest.approx(1.0, abs=0.01)
