@@ -311,6 +311,18 @@ class BackendConfig:
     # 0: off
     network_scale_sigma: float = 0.0
     network_scale_time_s: float = 100.0
+    # Where a learned front end carries the position alone (no landmarks carrying), the
+    # published position covariance adds what its correlated length errors add: per
+    # keyframe an error along its translation of network_drift_sigmas times that
+    # translation's own along-track sigma, and network_drift_vertical times that in
+    # height, correlated over network_drift_time_s (backend.network_drift: a consider
+    # covariance, the estimate is untouched). Fitted on six midnight drives (demo network +
+    # IMU, seeds 400-405: mean odometry position NEES 33 -> 2.6); held out, midnight
+    # 430-435 192 -> 4.6, day / dusk / night / rain 5.2-11.1 -> 0.9-3.0 (README, session 32).
+    # 0: off
+    network_drift_sigmas: float = 0.12
+    network_drift_vertical: float = 0.3
+    network_drift_time_s: float = 4.0
 
     def validate(self):
         if self.factorization not in ('QR', 'CHOLESKY'):
@@ -321,10 +333,13 @@ class BackendConfig:
         _check_positive('backend', self, [f.name for f in dataclasses.fields(self)
                                           if f.name not in ('factorization', 'mode',
                                                             'vi_align_max_wait_s',
-                                                            'network_scale_sigma')])
-        if self.network_scale_sigma < 0:
-            raise ConfigError('backend.network_scale_sigma: must be >= 0 (0: off), got '
-                              f'{self.network_scale_sigma}')
+                                                            'network_scale_sigma',
+                                                            'network_drift_sigmas',
+                                                            'network_drift_vertical')])
+        for name in ('network_scale_sigma', 'network_drift_sigmas', 'network_drift_vertical'):
+            if getattr(self, name) < 0:
+                raise ConfigError(f'backend.{name}: must be >= 0 (0: off), got '
+                                  f'{getattr(self, name)}')
         if self.vi_align_max_wait_s < 0:
             raise ConfigError('backend.vi_align_max_wait_s: must be >= 0 (0: no alignment), '
                               f'got {self.vi_align_max_wait_s}')

@@ -19,11 +19,16 @@ The front end here reads ground truth, so it lives in the tests and nothing the 
 file or the node can reach uses it.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
+from brightvo_core.config import BrightVOConfig
 from brightvo_core.datasets.simulator.imu import simulate_imu
 from brightvo_core.datasets.simulator.motion import car_drive
+from brightvo_core.evaluation.consistency import nees
+from brightvo_core.evaluation.trajectory import Trajectory
 from brightvo_core.geometry import invert_transform, make_transform, so3_exp
+from brightvo_core.pipeline import VioPipeline
 from brightvo_core.types import ImageFrame, RelativePose
 import numpy as np
 
@@ -125,3 +130,34 @@ def run_pipeline(pipeline, drive):
             for state in pipeline.add_image(item):
                 states[state.t_ns] = state
     return states
+
+
+def learned_drive(backend, seed, scale_walk_per_sqrt_s=0.0, scale_error=0.0,
+                  frontend_type=NoisyTruthFrontend):
+    """
+    Fuse a 30 s drive with IMU and a network's poses (learned) whose scale errs.
+
+    ``backend``: BackendConfig fields to change. The scale error starts at ``scale_error``
+    and walks by ``scale_walk_per_sqrt_s`` within +-0.3. Returns the pipeline, the drive
+    and the states.
+    """
+    config = BrightVOConfig()
+    config = dataclasses.replace(config, backend=dataclasses.replace(config.backend,
+                                                                     **backend))
+    drive = make_drive(config, 30.0, seed=seed)
+    frontend = frontend_type(drive.truth, config.extrinsics.T_body_cam, seed=seed,
+                             scale_walk_per_sqrt_s=scale_walk_per_sqrt_s, scale_limit=0.3,
+                             learned=True)
+    frontend.scale_error = scale_error
+    pipeline = VioPipeline(config, frontend)
+    return pipeline, drive, run_pipeline(pipeline, drive)
+
+
+def position_error_and_nees(states, drive):
+    """Return the position errors' RMS and their mean NEES against the drive's truth."""
+    stamps = sorted(states)
+    est = Trajectory(np.stack([states[t].T_world_body for t in stamps]), stamps)
+    ref = Trajectory(np.stack([drive.truth[t] for t in stamps]), stamps)
+    result = nees(est, [states[t].pose_covariance_ros for t in stamps], ref, 1000)
+    rms = float(np.sqrt(np.mean(np.sum(result.position_error_m ** 2, axis=1))))
+    return rms, result.summary()['nees_position_mean']

@@ -32,6 +32,7 @@ import time
 
 from brightvo_core.backend import network_scale, noise
 from brightvo_core.backend.initialisation import start_jacobian
+from brightvo_core.backend.network_drift import NetworkDrift
 from brightvo_core.backend.odom import OdomChain
 from brightvo_core.errors import EstimatorError
 from brightvo_core.geometry import (
@@ -95,6 +96,12 @@ class SlidingWindowSmoother:
         self._stamps = {}            # keyframe index -> t_ns, for those in the smoother
         self._landmarks_carried = False  # the newest keyframe's landmarks were its measurement
         self._scale = None  # the network's scale error at the newest keyframe, when modelled
+        # what a learned front end's correlated errors add to the published position
+        # covariance where it carries alone (backend.network_drift); None: off
+        self._drift = NetworkDrift(self.backend.network_drift_sigmas,
+                                   self.backend.network_drift_time_s,
+                                   self.backend.network_drift_vertical) \
+            if self.backend.network_drift_sigmas > 0 else None
 
     def use_landmarks(self, window, scale_measured=False):
         """
@@ -367,6 +374,7 @@ class SlidingWindowSmoother:
             self.timings.record('read back', start)
             if seen is not None:
                 self.landmarks.refresh(self._smoother.calculateEstimate())
+            self._drift_on(last, dt_s, network_pose or relative_pose, still)
         # GTSAM raises ValueError from its variable index when a marginalisation leaves the
         # Bayes tree inconsistent (it did for points marginalised before their keyframes):
         # re-seeding beats losing the node
@@ -377,6 +385,15 @@ class SlidingWindowSmoother:
                 raise EstimatorError(f'smoother failed and could not re-seed: {again}') from err
             return True
         return False
+
+    def _drift_on(self, last, dt_s, pose, still):
+        """Move the network's drift on; it grows where a learned pose carried the keyframe."""
+        if self._drift is None:
+            return
+        carried = (pose is not None and pose.learned and not still
+                   and not self._landmarks_carried)
+        R_world_cam = last.nav.pose().rotation().matrix() @ self.T_body_cam[:3, :3]
+        self._drift.advance(dt_s, R_world_cam, pose if carried else None)
 
     def _between(self, k, relative_pose, predicted):
         """
@@ -588,7 +605,11 @@ class SlidingWindowSmoother:
         (BackendConfig says more).
         """
         cov = covariance_gtsam_to_ros(pose_covariance_body_to_world(R_world_body, cov_body))
-        return cov if self._position_scale is None else cov * self._position_scale
+        if self._position_scale is not None:
+            cov = cov * self._position_scale
+        if self._drift is not None:
+            cov[:3, :3] += self._drift.covariance
+        return cov
 
     def health_problem(self, state):
         """Return a reason to reset when the estimate is implausible, else None."""
@@ -604,6 +625,8 @@ class SlidingWindowSmoother:
         # the smoother's own uncertainty, not the published one: one camera's scaling of the
         # published covariance must not move the point at which the estimate is given up
         variances = np.diag(state.pose_covariance_ros)[:3]
+        if self._drift is not None:
+            variances = variances - np.diag(self._drift.covariance)
         if self._position_scale is not None:
             variances = variances / np.diag(self._position_scale)[:3]
         sigma = float(np.sqrt(np.max(variances)))
@@ -616,6 +639,8 @@ class SlidingWindowSmoother:
         self._last = None
         self._stamps = {}
         self._landmarks_carried = False
+        if self._drift is not None:
+            self._drift.reset()
         if self._scale is not None:
             self._scale = 0.0  # a reset may be the scale's doing: start again from none
         if self.landmarks is not None:

@@ -19,15 +19,12 @@ import dataclasses
 from brightvo_core.backend import network_scale
 from brightvo_core.backend.landmarks import LandmarkWindow
 from brightvo_core.config import BrightVOConfig, ConfigError
-from brightvo_core.evaluation.consistency import nees
-from brightvo_core.evaluation.trajectory import Trajectory
 from brightvo_core.geometry import make_transform, so3_exp
-from brightvo_core.pipeline import VioPipeline
 import gtsam
 from gtsam.symbol_shorthand import S, X
 import numpy as np
 import pytest
-from simulated_drive import make_drive, NoisyTruthFrontend, run_pipeline
+from simulated_drive import learned_drive, NoisyTruthFrontend, position_error_and_nees
 
 
 def _values(s):
@@ -99,28 +96,17 @@ def _short_network(sigma, seed, frontend_type=NoisyTruthFrontend):
     """
     Fuse a 30 s drive whose learned poses read 0.8 of the true translation with IMU.
 
-    Returns the pipeline, the drive and the states.
+    The network's drift term is off: these are the scale state's own figures.
     """
-    config = BrightVOConfig()
-    config = dataclasses.replace(config, backend=dataclasses.replace(
-        config.backend, network_scale_sigma=sigma, network_scale_time_s=100.0))
-    drive = make_drive(config, 30.0, seed=seed)
-    frontend = frontend_type(drive.truth, config.extrinsics.T_body_cam, seed=seed,
-                             scale_walk_per_sqrt_s=0.0, scale_limit=0.3, learned=True)
-    frontend.scale_error = -0.2
-    pipeline = VioPipeline(config, frontend)
-    return pipeline, drive, run_pipeline(pipeline, drive)
+    backend = {'network_scale_sigma': sigma, 'network_scale_time_s': 100.0,
+               'network_drift_sigmas': 0.0}
+    return learned_drive(backend, seed, scale_error=-0.2, frontend_type=frontend_type)
 
 
 def _run(sigma, seed):
     """Return the pipeline, position RMS error and mean NEES of ``_short_network``."""
     pipeline, drive, states = _short_network(sigma, seed)
-    stamps = sorted(states)
-    est = Trajectory(np.stack([states[t].T_world_body for t in stamps]), stamps)
-    ref = Trajectory(np.stack([drive.truth[t] for t in stamps]), stamps)
-    result = nees(est, [states[t].pose_covariance_ros for t in stamps], ref, 1000)
-    rms = float(np.sqrt(np.mean(np.sum(result.position_error_m ** 2, axis=1))))
-    return pipeline, rms, result.summary()['nees_position_mean']
+    return (pipeline, *position_error_and_nees(states, drive))
 
 
 @pytest.mark.parametrize('seed', [1, 2])
