@@ -390,10 +390,11 @@ class SlidingWindowSmoother:
         """Move the network's drift on; it grows where a learned pose carried the keyframe."""
         if self._drift is None:
             return
-        carried = (pose is not None and pose.learned and not still
-                   and not self._landmarks_carried)
+        if pose is None or not pose.learned or still or self._landmarks_carried:
+            self._drift.advance(dt_s)  # something else carried it: the error only decorrelates
+            return
         R_world_cam = last.nav.pose().rotation().matrix() @ self.T_body_cam[:3, :3]
-        self._drift.advance(dt_s, R_world_cam, pose if carried else None)
+        self._drift.advance(dt_s, R_world_cam, pose)
 
     def _between(self, k, relative_pose, predicted):
         """
