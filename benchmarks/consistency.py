@@ -30,6 +30,7 @@ threshold moved two-camera drives by -15 to +41 %, one camera's by up to 8x): co
 methods over several seeds. From the project root:
 
     .venv/bin/python benchmarks/consistency.py [--conditions day,dusk,night] [--seeds 1,2,3,4]
+        [--set backend.network_drift_sigmas=0]
         [--out runs/nees]
 """
 
@@ -39,11 +40,12 @@ import json
 from pathlib import Path
 
 from brightvo_core import runner
-from brightvo_core.config import load_config
+from brightvo_core.config import config_from_dict, flatten_config, load_config
 from brightvo_core.datasets.simulator.sequence import simulate, SimulationSpec
 from brightvo_core.evaluation.consistency import nees
 from brightvo_core.fileio import write_text_atomic
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -120,9 +122,12 @@ def main():
     parser.add_argument('--scale', type=float, default=0.5)
     parser.add_argument('--config', default=str(ROOT / 'config' / 'sim.yaml'))
     parser.add_argument('--out', default='runs/nees')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='a config parameter over --config, dotted (e.g. '
+                             'backend.network_drift_sigmas=0); may repeat')
     args = parser.parse_args()
     out = Path(args.out)
-    config = load_config(args.config)
+    config = with_settings(load_config(args.config), args.set)
     config = dataclasses.replace(config, backend=dataclasses.replace(config.backend,
                                                                      mode='fused'))
     seeds = [int(x) for x in args.seeds.split(',')]
@@ -140,6 +145,18 @@ def main():
     if len(seeds) > 1:
         summarise(rows, out)
     write_text_atomic(out / 'consistency.json', json.dumps(rows, indent=1))
+
+
+def with_settings(config, settings):
+    """Return ``config`` with each NAME=VALUE of ``settings`` (YAML values) set."""
+    values = flatten_config(config)
+    for setting in settings:
+        name, equals, value = setting.partition('=')
+        if not equals or name not in values:
+            raise SystemExit(f'--set {setting}: want NAME=VALUE with NAME a config parameter '
+                             '(dotted, as in the node: backend.network_drift_sigmas)')
+        values[name] = yaml.safe_load(value)
+    return config_from_dict(values)
 
 
 def run_row(bag, seed, condition, frontend, cameras, config, out):
