@@ -20,6 +20,7 @@ at the top turns a BrightVOError into a single clear line and exit status 2.
 """
 
 import argparse
+import dataclasses
 import json
 import logging
 import math
@@ -393,11 +394,14 @@ def _train_model_config(args):
     if not args.init:  # ModelConfig's defaults for the options left out
         return ModelConfig(**{k: v for k, v in given.items() if v is not None})
     config = ModelConfig.from_json(read_metadata(args.init)['config'])
-    for key, value in given.items():
-        if value is not None and value != getattr(config, key):
+    for key in ('size', 'fusion'):
+        if given[key] is not None and given[key] != getattr(config, key):
             raise BrightVOError(f'--init {args.init}: its {key} is {getattr(config, key)}, '
-                                f'not {value}; leave the model options out to fine-tune it')
-    return config
+                                f'not {given[key]}; leave --model / --fusion out to fine-tune '
+                                'it')
+    # the input size may change: the checkpoint's position embeddings are resampled
+    return dataclasses.replace(config, image_height=args.height or config.image_height,
+                               image_width=args.width or config.image_width)
 
 
 def add_train(sub):
@@ -422,7 +426,8 @@ def add_train(sub):
     p.add_argument('--pretrained', help='local ViT weights (timm/DeiT or Hugging Face layout)')
     p.add_argument('--init', metavar='CHECKPOINT',
                    help='start from this brightvo checkpoint (fine-tuning; the model options '
-                        'are its own)')
+                        'are its own, but --height / --width may change the input size: its '
+                        'position embeddings are resampled)')
     p.add_argument('--epochs', type=int, default=d.epochs)
     p.add_argument('--batch-size', type=int, default=d.batch_size)
     p.add_argument('--lr', type=float, default=d.lr)

@@ -46,7 +46,7 @@ from brightvo_core.vonet.checkpoint import load_checkpoint, save_checkpoint
 from brightvo_core.vonet.data import PairDataset, SequencePairs, TurnWeightedSampler
 from brightvo_core.vonet.flow import FlowHead
 from brightvo_core.vonet.model import BrightVONet
-from brightvo_core.vonet.weights import load_backbone
+from brightvo_core.vonet.weights import load_backbone, resample_positions
 import numpy as np
 import torch
 import torch.distributed as dist
@@ -268,10 +268,12 @@ def _initial_model(model_config, train_set, pretrained, init, log):
         if pretrained:
             raise BrightVOError('--init and --pretrained both give starting weights; pass one')
         model, config, _ = load_checkpoint(init)
+        if dataclasses.replace(config, image_height=model_config.image_height,
+                               image_width=model_config.image_width) != model_config:
+            raise ModelError(f'{init}: is a {config.size} {config.fusion} network; fine-tune '
+                             'it with the same model options (only the input size may change)')
         if config != model_config:
-            raise ModelError(f'{init}: is a {config.size} {config.fusion} network at '
-                             f'{config.image_height}x{config.image_width}; fine-tune it with '
-                             'the same model options')
+            model = _at_input_size(model, model_config, init, log)
         return model  # with its own target statistics: the head's outputs are in their units
     model = BrightVONet(model_config)
     if pretrained:
@@ -280,6 +282,27 @@ def _initial_model(model_config, train_set, pretrained, init, log):
             LOG.info(report.summary())
     model.set_target_statistics(*target_statistics(train_set.targets()))
     return model
+
+
+def _at_input_size(model, model_config, init, log):
+    """
+    Return ``model``'s weights in a network of ``model_config``'s input size.
+
+    Only the position embeddings depend on the size (the patches, attention and heads do
+    not), so they are resampled to the new patch grid: a larger input for a network that
+    sees too few rows of a dark image starts from what it learnt, not from scratch.
+    """
+    resized = BrightVONet(model_config)
+    state = model.state_dict()
+    state['encoder.pos_embed'] = resample_positions(
+        state['encoder.pos_embed'], model.config.grid, model_config.grid)
+    resized.load_state_dict(state)
+    if log:
+        LOG.info('%s: %dx%d -> %dx%d input, position embeddings resampled %s -> %s', init,
+                 model.config.image_height, model.config.image_width,
+                 model_config.image_height, model_config.image_width, model.config.grid,
+                 model_config.grid)
+    return resized.eval()
 
 
 def _load_all(specs, height, width, patch, label, show):

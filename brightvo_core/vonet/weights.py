@@ -192,7 +192,16 @@ def _resample_positions(pos, grid, path):
     side = math.isqrt(n)
     if side * side != n:
         raise ModelError(f'{path}: pos_embed has {n} patch positions, not a square grid')
+    return resample_positions(pos, (side, side), grid)
+
+
+def resample_positions(pos, source_grid, grid):
+    """
+    Return position embeddings (class token first) of a ``source_grid`` resampled to ``grid``.
+
+    Bicubic, per channel; the class token's is kept. Both grids are (rows, columns).
+    """
     cls, patches = pos[:, :1], pos[:, 1:]
-    patches = patches.reshape(1, side, side, -1).permute(0, 3, 1, 2)
+    patches = patches.reshape(1, *source_grid, -1).permute(0, 3, 1, 2)
     patches = F.interpolate(patches, size=grid, mode='bicubic', align_corners=False)
     return torch.cat([cls, patches.permute(0, 2, 3, 1).reshape(1, grid[0] * grid[1], -1)], dim=1)

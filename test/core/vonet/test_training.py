@@ -15,6 +15,7 @@
 """`brightvo train` on simulated KITTI-layout sequences: the loss falls, runs resume, DDP works."""
 
 import csv
+import dataclasses
 import os
 from pathlib import Path
 import subprocess
@@ -33,6 +34,7 @@ from brightvo_core.vonet.data import (
     TurnWeightedSampler,
 )
 from brightvo_core.vonet.training import sequence_figures, train, TrainConfig
+from brightvo_core.vonet.weights import resample_positions
 import numpy as np
 import pytest
 import torch
@@ -187,7 +189,34 @@ def test_fine_tuning_starts_from_a_checkpoint_and_keeps_its_target_statistics(
         rows(first / 'metrics.csv')[0]['train_loss']) - 0.1
     # architecture options that contradict the checkpoint are refused, not ignored
     assert main(['train', '--train', sequences[1], '--out', str(tmp_path / 'x'), '--init',
-                 init, '--width', '128']) == 2
+                 init, '--model', 'small']) == 2
+
+
+def test_fine_tuning_at_a_larger_input_resamples_only_the_position_embeddings(
+        sequences, tmp_path):
+    first, wider = tmp_path / 'first', tmp_path / 'wider'
+    args = ['--batch-size', '8', '--augment', '0', '--epochs', '1']
+    assert main(['train', '--train', sequences[0], '--out', str(first), '--height', '32',
+                 '--width', '96', *args]) == 0
+    init = str(first / 'last.safetensors')
+    # at a vanishing lr the weights stay as they start: the checkpoint's, at the new size
+    assert main(['train', '--train', sequences[1], '--out', str(wider), '--init', init,
+                 '--height', '48', '--width', '128', *args, '--lr', '1e-30']) == 0
+    start, config, _ = load_checkpoint(init)
+    model, larger, _ = load_checkpoint(wider / 'last.safetensors')
+    assert larger == dataclasses.replace(config, image_height=48, image_width=128)
+    before, after = start.state_dict(), model.state_dict()
+    assert all(torch.allclose(before[k], after[k], rtol=0, atol=1e-20)
+               for k in before if k != 'encoder.pos_embed')
+    pos, old = after['encoder.pos_embed'], before['encoder.pos_embed']
+    assert pos.shape == (1, 1 + 3 * 8, config.dim) and larger.grid == (3, 8)
+    assert torch.allclose(pos[:, 0], old[:, 0], rtol=0, atol=1e-20)  # the class token's
+    assert torch.allclose(pos, resample_positions(old, config.grid, larger.grid), atol=1e-20)
+    # resampling to the grid it came from gives it back: nothing but the size changes
+    assert torch.allclose(resample_positions(old, config.grid, config.grid), old, atol=1e-6)
+    with torch.no_grad():
+        mean, _ = model(*(torch.rand(2, 3, 48, 128) for _ in range(2)))
+    assert torch.isfinite(mean).all()
 
 
 def test_turning_pairs_are_drawn_turn_weight_times_as_often_and_ranks_split_a_draw():
