@@ -400,8 +400,8 @@ def _train_model_config(args):
                                 f'not {given[key]}; leave --model / --fusion out to fine-tune '
                                 'it')
     # the input size may change: the checkpoint's position embeddings are resampled
-    return dataclasses.replace(config, image_height=args.height or config.image_height,
-                               image_width=args.width or config.image_width)
+    return dataclasses.replace(config, **{k: given[k] for k in ('image_height', 'image_width')
+                                          if given[k] is not None})
 
 
 def add_train(sub):
