@@ -266,6 +266,10 @@ class BackendConfig:
     settled_velocity_sigma_m_s: float = 0.005
     # pulling away: the mean specific force leaves its value at rest by more than this
     still_accel_change_m_s2: float = 0.04
+    # accelerating: the mean specific force, less gravity at the estimated attitude and the
+    # bias, above this is no rest whatever the camera says (a pitch error of 1 deg alone is
+    # 0.17 m/s^2; a car pulling away, 1-3 m/s^2)
+    still_max_accel_m_s2: float = 0.3
     vo_min_sigma: float = 1e-4
     # keyframes, with a front end that keeps tracks (every frame is one with the others): a
     # frame enters the window when the tracks moved this far since the last keyframe (median

@@ -456,7 +456,10 @@ class VioPipeline:
                  and np.sqrt(np.trace(cov_t) / 3) <= b.still_vo_max_sigma_m
                  and chi2 <= _STILL_CHI2_3DOF
                  and is_still(segment.samples, self.config.backend)
-                 and not self._pulling_away(mean_accel))
+                 and not self._pulling_away(mean_accel)
+                 # the network at midnight once saw no motion in a car pulling away at 2 m/s
+                 # (2.8 m/s^2): held still, the window jumped 46 m and tilted by 3.6 deg
+                 and self.smoother.felt_acceleration(segment) <= b.still_max_accel_m_s2)
         if not still:
             self._accel_at_rest = None
             return False

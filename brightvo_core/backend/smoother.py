@@ -79,6 +79,7 @@ class SlidingWindowSmoother:
         self._cam_to_body_adjoint = gtsam.Pose3(self.T_body_cam).AdjointMap()
         self._gnss_lever = np.asarray(config.extrinsics.body_gnss_xyz_m, float)
         self.pim_params = preintegration_params(config.imu, config.extrinsics.T_body_imu)
+        self._R_body_imu = np.asarray(config.extrinsics.T_body_imu, float)[:3, :3]
         self._smoother = None
         self._last = None
         # survives resets: odom continues where it was. Bias errors correlate over the lag:
@@ -154,6 +155,21 @@ class SlidingWindowSmoother:
         """Return the continuous odom pose of the newest keyframe (None before the first)."""
         T = self._odom.T_odom_body
         return None if T is None else np.array(T)
+
+    def felt_acceleration(self, imu_segment):
+        """
+        Return the body's mean acceleration over an IMU segment (m/s^2), as the estimate sees it.
+
+        The mean specific force less the newest keyframe's accelerometer bias and less gravity
+        at its attitude. A steady acceleration is as quiet as rest to the IMU's spread test
+        (initialisation.is_still).
+        """
+        last = self._last
+        accel_imu = (np.mean([s.accel_m_s2 for s in imu_segment.samples], axis=0)
+                     - last.bias.accelerometer())
+        at_rest = last.nav.pose().rotation().unrotate(
+            np.array([0.0, 0.0, self.imu_config.gravity_m_s2]))
+        return float(np.linalg.norm(self._R_body_imu @ accel_imu - at_rest))
 
     def _new_smoother(self):
         params = gtsam.ISAM2Params()

@@ -428,3 +428,55 @@ def test_a_two_view_direction_far_from_the_imus_is_left_out(config, drive):
     assert counters['two-view directions rejected'] <= 2 * len(spoiled), counters
     held, _ = ate(np.inf)
     assert gated < 0.1 * held, (gated, held)  # measured: 0.26 against 19.5 m
+
+
+class BlindToMotionFrontend(NoisyTruthFrontend):
+    """A front end that sees no motion at all on some frames (a network in the dark)."""
+
+    def __init__(self, *args, blind=(), **kwargs):
+        super().__init__(*args, **kwargs)
+        self.blind = set(blind)
+
+    def estimate(self, previous, current):
+        relative = super().estimate(previous, current)
+        if current.t_ns not in self.blind:
+            return relative
+        T = relative.T_cprev_ccur.copy()
+        T[:3, 3] = 0.0
+        return dataclasses.replace(relative, T_cprev_ccur=T)
+
+
+def test_a_car_accelerating_is_not_taken_for_standing_still(config, drive):
+    """
+    A zero translation from the camera while the IMU feels the car accelerate is no rest.
+
+    A steady acceleration has as little spread as rest, so the IMU's spread test passes it.
+    The network at midnight saw no motion in a car pulling away at 2 m/s (2.8 m/s^2); held
+    still there, the window jumped 46 m and tilted by 3.6 deg (60 s drive 403).
+    """
+    short = drive.until(40.0)
+    t_s = short.frame_t_ns / 1e9
+    motion = short.motion.sample(t_s)
+    accel = np.linalg.norm(np.gradient(motion.velocity_world_m_s, t_s, axis=0), axis=1)
+    speed = np.linalg.norm(motion.velocity_world_m_s, axis=1)
+    candidates = short.frame_t_ns[(accel > 1.0) & (speed > 0.5)]
+    blind = set(candidates[::20].tolist())
+    assert len(blind) >= 5, len(blind)
+
+    def run_with(max_accel, blind):
+        cfg = with_backend(config, still_max_accel_m_s2=max_accel)
+        frontend = BlindToMotionFrontend(short.truth, cfg.extrinsics.T_body_cam, seed=5,
+                                         blind=blind)
+        pipeline = VioPipeline(cfg, frontend)
+        states = run_pipeline(pipeline, short)
+        est, ref = trajectories(states, short)
+        return evaluate(est, ref)['ate_rmse_m'], pipeline.counters
+
+    clean, clean_counters = run_with(config.backend.still_max_accel_m_s2, ())
+    gated, gated_counters = run_with(config.backend.still_max_accel_m_s2, blind)
+    held, held_counters = run_with(1e6, blind)
+    # the true stops are still found; the blind frames are turned away
+    assert gated_counters['still keyframes'] == clean_counters['still keyframes'], (
+        gated_counters, clean_counters)
+    assert held_counters['still keyframes'] > gated_counters['still keyframes']
+    assert gated < 1.5 * clean and gated < 0.5 * held, (clean, gated, held)
