@@ -124,6 +124,10 @@ class LandmarkConfig:
     # at midnight) but seldom twice, and their stereo depths are random. Hybrid stereo + IMU
     # at midnight: 348 m ATE with 0, 94 m with 1, 19.5 m with 2
     min_track_age: int = 2
+    # a frame darker than this (tracking.darkness: the front end's dark level over the mean
+    # grey; 1: lit) observes no landmarks and starts none. Off (inf) where the tracks are the
+    # only visual measurement; the hybrid front end sets 1 (frontends.hybrid says why)
+    max_darkness: float = float('inf')
     # the sigma of a retiring stereo point's observations as they are folded into the prior,
     # times the root of their number (``LandmarkWindow._folded``). 60 s drives, stereo + IMU,
     # odometry ATE day / dusk / night and position | yaw NEES, measured with points that were
@@ -252,6 +256,8 @@ class LandmarkWindow:
             self._ended = {i for i in self._ended if i >= oldest}
         T_world_cam = gtsam.Pose3(np.asarray(T_world_body, float)).compose(self.body_cam)
         self._centres[index] = T_world_cam.translation()
+        if tracked.darkness > self.config.max_darkness:  # before any point starts
+            return [], gtsam.Values(), []
         sigma = self.pixel_sigma_px * tracked.darkness
         settled = self._keyframes > self.config.tukey_after_keyframes
         tukey = self._uses_tukey(tracked.darkness, settled)

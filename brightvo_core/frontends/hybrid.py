@@ -24,10 +24,21 @@ with one camera it gives the scale that two-view geometry lacks.
 The network runs on consecutive frames, the pairs it was trained on, once per frame; the
 pair the pipeline asks for is (last keyframe, current), so its motions are chained from the
 keyframe, their covariances composed.
+
+In a frame lit only by headlights the landmark window observes nothing: the network carries
+there, and the few stereo points of such frames (most corners are sensor noise) only swung
+the window. Midnight drives 400-405 (60 s, scale 0.5, shipped checkpoint): the smoother's
+estimate moved by 1-10 m an update on drive 402 (0.1-0.7 m without them), and the ATE was
+worse on all six (mean 3.76 against 3.60 m).
 """
 
+import dataclasses
+
+from brightvo_core.backend.landmarks import LandmarkConfig
 from brightvo_core.geometry import compose_with_covariance
 from brightvo_core.types import RelativePose
+
+_MAX_DARKNESS = 1.0  # LandmarkConfig.max_darkness: lit frames only
 
 
 class HybridFrontend:
@@ -46,7 +57,6 @@ class HybridFrontend:
         self.counters.setdefault('frames the network carried', 0)
         self.tracks = tracks.tracks
         self.keyframe_cue = tracks.keyframe_cue
-        self.landmark_window = tracks.landmark_window
         self.expect_rotation = tracks.expect_rotation
         self._last = None  # the frame the network saw last
         self._chained = None  # the network's RelativePose from the keyframe to self._last
@@ -59,6 +69,11 @@ class HybridFrontend:
     @property
     def baseline_m(self):
         return self.geometric.baseline_m
+
+    def landmark_window(self, T_body_cam, config=None):
+        """Return the tracks' LandmarkWindow, blind in headlight-only frames (module docstring)."""
+        config = dataclasses.replace(config or LandmarkConfig(), max_darkness=_MAX_DARKNESS)
+        return self.geometric.landmark_window(T_body_cam, config)
 
     def network_pose(self):
         """

@@ -75,8 +75,10 @@ def odometry_ate(bag, frontend, mono=False):
     # (night, stereo), 0.223 vs 15.6 m (day, left camera only): with the IMU each time.
     # Session 22 (KLT window 15 px; one camera's two-view directions gated by the IMU's
     # prediction, which took its pairwise front end from 24.4 to 5.6 m): 0.080, 0.210 and
-    # 0.554 m for the tracks
-    ('sim_day.mcap', False, 0.5), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.2)])
+    # 0.554 m for the tracks. Session 34: standing still needs a mean acceleration near zero,
+    # and the pairwise one-camera front end, taken for still in four frames of hard
+    # acceleration before, went from 5.59 to 0.74 m; the tracks' 0.253 m did not change
+    ('sim_day.mcap', False, 0.5), ('sim_night.mcap', False, 0.65), ('sim_day.mcap', True, 0.5)])
 def test_landmarks_beat_the_pairwise_front_end(bag, mono, ratio):
     tracks, n, counters, frontend, _ = odometry_ate(bag, 'tracks', mono)
     pairwise, n_pairwise, _, _, _ = odometry_ate(bag, 'geometric', mono)
@@ -168,6 +170,26 @@ def test_a_stereo_point_starts_at_its_depth_and_a_far_miss_ends_its_track():
     assert factors == [] and window.counts['gated'] == 1
     factors, _, _ = window.observe(2, frame(2, [7], [[320.0, 240.0]]), forward)
     assert factors == []  # the track stays ended
+
+
+def test_a_frame_darker_than_the_limit_observes_no_landmarks_and_starts_none():
+    """Headlights only (the hybrid front end's limit, 1): the network carries such frames."""
+    window = LandmarkWindow(K, np.eye(4), baseline_m=0.5, config=LandmarkConfig(max_darkness=1.0))
+    _, _, keys = window.observe(0, frame(0, [7], [[320.0, 240.0]], [300.0]), np.eye(4))
+    assert len(keys) == 1
+    dark = dataclasses.replace(frame(1, [7, 8], [[320.0, 240.0], [100.0, 200.0]],
+                                     [300.0, 80.0]), darkness=1.5)
+    factors, values, keys = window.observe(1, dark, np.eye(4))
+    assert factors == [] and values.size() == 0 and keys == [] and len(window) == 1
+    # lit again: the point from before the dark is observed, and the new track starts one
+    factors, values, keys = window.observe(2, frame(2, [7, 8], [[320.0, 240.0], [100.0, 200.0]],
+                                                    [300.0, 80.0]), np.eye(4))
+    assert len(keys) == 2 and len(window) == 2
+    # without the limit (the tracks front end alone) the dark frame observes as before
+    plain = LandmarkWindow(K, np.eye(4), baseline_m=0.5)
+    plain.observe(0, frame(0, [7], [[320.0, 240.0]], [300.0]), np.eye(4))
+    factors, _, _ = plain.observe(1, dark, np.eye(4))
+    assert len(factors) >= 1
 
 
 @pytest.mark.parametrize('darkness, settle_keyframes, redescends',

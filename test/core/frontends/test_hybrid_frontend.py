@@ -97,6 +97,15 @@ def test_where_the_tracks_find_nothing_the_network_carries(network):
     assert hybrid.metric and not hybrid.stereo
 
 
+def test_the_hybrid_landmark_window_is_blind_in_headlight_only_frames(network):
+    """Where the tracks are the only visual measurement their window sees every frame."""
+    hybrid = build_frontend('hybrid', CAMERA, network=network)
+    tracks = build_frontend('tracks', CAMERA)
+    assert hybrid.landmark_window(np.eye(4)).config.max_darkness == 1.0
+    assert tracks.landmark_window(np.eye(4)).config.max_darkness == np.inf
+    assert hybrid.geometric.window.config.max_darkness == 1.0  # the one its tracks feed
+
+
 def test_the_smoother_weighs_both_poses_by_their_covariance():
     config = BrightVOConfig()
     smoother = SlidingWindowSmoother(config)
