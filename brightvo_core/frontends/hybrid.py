@@ -29,7 +29,8 @@ In a frame lit only by headlights the landmark window observes nothing: the netw
 there, and the few stereo points of such frames (most corners are sensor noise) only swung
 the window. Midnight drives 400-405 (60 s, scale 0.5, shipped checkpoint): the smoother's
 estimate moved by 1-10 m an update on drive 402 (0.1-0.7 m without them), and the ATE was
-worse on all six (mean 3.76 against 3.60 m).
+worse on all six (mean 3.76 against 3.60 m); on the suite's (seed 1) better, 8.96 against
+9.82 m, but with 107 jumps of over 1 m beyond the odom's step against none.
 """
 
 import dataclasses
