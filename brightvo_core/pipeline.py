@@ -459,7 +459,7 @@ class VioPipeline:
                  and not self._pulling_away(mean_accel)
                  # the network at midnight once saw no motion in a car pulling away at 2 m/s
                  # (2.8 m/s^2): held still, the window jumped 46 m and tilted by 3.6 deg
-                 and self.smoother.felt_acceleration(segment) <= b.still_max_accel_m_s2)
+                 and self.smoother.felt_acceleration(mean_accel) <= b.still_max_accel_m_s2)
         if not still:
             self._accel_at_rest = None
             return False

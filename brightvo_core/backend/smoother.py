@@ -156,17 +156,16 @@ class SlidingWindowSmoother:
         T = self._odom.T_odom_body
         return None if T is None else np.array(T)
 
-    def felt_acceleration(self, imu_segment):
+    def felt_acceleration(self, mean_accel_imu):
         """
-        Return the body's mean acceleration over an IMU segment (m/s^2), as the estimate sees it.
+        Return the body's acceleration (m/s^2) that a mean specific force means to the estimate.
 
-        The mean specific force less the newest keyframe's accelerometer bias and less gravity
-        at its attitude. A steady acceleration is as quiet as rest to the IMU's spread test
-        (initialisation.is_still).
+        ``mean_accel_imu``: the IMU's mean reading over a segment (IMU frame); less the newest
+        keyframe's accelerometer bias and less gravity at its attitude. A steady acceleration
+        is as quiet as rest to the IMU's spread test (initialisation.is_still).
         """
         last = self._last
-        accel_imu = (np.mean([s.accel_m_s2 for s in imu_segment.samples], axis=0)
-                     - last.bias.accelerometer())
+        accel_imu = np.asarray(mean_accel_imu, float) - last.bias.accelerometer()
         at_rest = last.nav.pose().rotation().unrotate(
             np.array([0.0, 0.0, self.imu_config.gravity_m_s2]))
         return float(np.linalg.norm(self._R_body_imu @ accel_imu - at_rest))
