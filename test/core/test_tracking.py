@@ -335,10 +335,11 @@ def test_at_night_the_global_stretch_drags_fresh_tracks_less_than_clahe():
 
     CLAHE maps each tile by its own histogram, a mapping fixed to the image while the scene
     moves through it: the tracks one frame old fall short along the ray from the image centre
-    (measured: median -0.49 px on CLAHE's image, -0.27 px on the global equalisation). Tracks
-    2-15 frames old are no better on the global one (-0.84 / -0.80 px, and 1.8 / 2.1 px of
-    error), and by day it is worse (-0.10 / -0.19 px): TrackerConfig.enhancement says what
-    the ATE made of it.
+    (measured: median -0.53 px on CLAHE's image, -0.36 px on the global equalisation; before
+    session 35 placed the street's dashes per seed, -0.49 / -0.27). Tracks 2-15 frames old
+    are less short on the global one (-0.72 / -0.60 px) but err more (1.9 / 2.2 px), and by
+    day the global one is worse (-0.10 / -0.14 px): TrackerConfig.enhancement says what the
+    ATE made of it.
     """
     drive = seed_8_at_speed('night')
 
@@ -350,7 +351,7 @@ def test_at_night_the_global_stretch_drags_fresh_tracks_less_than_clahe():
 
     clahe, global_ = lag('clahe'), lag('global')
     assert clahe < -0.4, clahe
-    assert global_ > -0.35, global_
+    assert global_ > -0.45 and global_ - clahe > 0.1, (global_, clahe)
 
 
 def test_at_night_tracks_on_the_normalised_image_keep_their_flow():
@@ -360,8 +361,9 @@ def test_at_night_tracks_on_the_normalised_image_keep_their_flow():
     CLAHE's mapping is fixed to the image: where the flow is large (near the car, in the
     headlights) KLT holds tracks near where they were, a flow too short along the epipolar
     line, where no check sees it. Measured: tracks one frame old that kept less than half of
-    their true flow 13.5 % on CLAHE, 2.4 % on the normalised image; tracks 8-15 frames old,
-    median error along the ray from the image centre -1.87 / -1.02 px.
+    their true flow 14.9 % on CLAHE, 2.5 % on the normalised image; tracks 8-15 frames old,
+    median error along the ray from the image centre -1.12 / -0.87 px (before session 35
+    placed the street's dashes per seed: 13.5 / 2.4 % and -1.87 / -1.02 px).
     """
     drive = seed_8_at_speed('night')
 
@@ -374,7 +376,7 @@ def test_at_night_tracks_on_the_normalised_image_keep_their_flow():
     (clahe_short, clahe_lag), (short, lag) = measured('clahe'), measured('normalised')
     assert clahe_short > 0.08, clahe_short  # the check sees tracks held back where they are
     assert short < 0.05, short
-    assert clahe_lag < -1.5 < -1.3 < lag, (clahe_lag, lag)
+    assert clahe_lag < -1.0 and lag > clahe_lag + 0.15, (clahe_lag, lag)
 
 
 def test_the_normalised_image_moves_with_the_scene_and_evens_out_the_light():

@@ -99,7 +99,7 @@ def _normals(path):
     return np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
 
 
-def _ground_map(rng, path, normals):
+def _ground_map(rng, path, normals, dash_phase):
     margin = FACADE_OFFSET_M + 20.0
     lo = path.min(axis=0) - margin
     hi = path.max(axis=0) + margin
@@ -122,7 +122,7 @@ def _ground_map(rng, path, normals):
     for side in (-1, 1):  # solid edge lines
         stroke(path + side * (ROAD_HALF_WIDTH_M - 0.3) * normals, 0.15, 0.85)
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    dash = (arc % 9.0) < 3.0  # dashed centre line: 3 m on, 6 m off
+    dash = ((arc + dash_phase * 9.0) % 9.0) < 3.0  # dashed centre line: 3 m on, 6 m off
     for run in np.split(np.arange(len(path)), np.flatnonzero(np.diff(dash.astype(int))) + 1):
         if dash[run[0]] and len(run) > 1:
             stroke(path[run], 0.15, 0.9)
@@ -166,9 +166,9 @@ def _facade_texture(rng, texel_m=0.1, width_m=64.0, height_m=32.0):
     return np.flipud(texture).astype(np.float32)  # row 0 = top of the texture
 
 
-def _lights(path, normals):
+def _lights(path, normals, phase):
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    picks = np.searchsorted(arc, np.arange(0.0, arc[-1], LIGHT_SPACING_M))
+    picks = np.searchsorted(arc, np.arange(phase * LIGHT_SPACING_M, arc[-1], LIGHT_SPACING_M))
     side = np.where(np.arange(len(picks)) % 2 == 0, 1.0, -1.0)[:, None]
     xy = path[picks] + side * (ROAD_HALF_WIDTH_M + 0.5) * normals[picks]
     return np.column_stack([xy, np.full(len(xy), LIGHT_HEIGHT_M)])
@@ -177,8 +177,13 @@ def _lights(path, normals):
 def build_world(motion, seed):
     """Build the street world around a CarMotion's path."""
     rng = np.random.default_rng(seed)
+    # Where the dashes and lamp posts fall along the street is drawn per seed, from a stream of
+    # its own (the rest of the world is as before). Fixed to the path, they put the same dash in
+    # the same pixels at the start of every drive: at midnight the demo network then saw no
+    # motion at every start and up to 0.66 m a frame at stops later in a drive.
+    dash_phase, light_phase = np.random.default_rng([seed, 1]).uniform(0.0, 1.0, 2)
     path = _extend(_path_xy(motion))
     normals = _normals(path)
-    ground, origin = _ground_map(rng, path, normals)
+    ground, origin = _ground_map(rng, path, normals, dash_phase)
     return World(ground, origin, _facades(rng, path, normals), _facade_texture(rng), 0.1,
-                 _lights(path, normals))
+                 _lights(path, normals, light_phase))

@@ -176,3 +176,25 @@ def test_conditions_get_darker_in_order(scene):
     means = {c: render(scene, c).mean() for c in ('day', 'dusk', 'night', 'midnight')}
     assert means['day'] > means['dusk'] > means['midnight']
     assert means['night'] > means['midnight']
+
+
+def test_streets_do_not_all_start_on_the_same_dash_and_lamp_post():
+    # The same drive in two worlds: the centre line's dashes and the street lights fall
+    # elsewhere relative to the start, so no picture is shared by the start of every drive.
+    motion = car_drive(20.0, seed=2)
+    start = motion.sample([0.0]).T_world_body[0]
+    ahead = start[:2, 3] + np.outer(np.arange(0.0, 9.0, 0.1), start[:2, 0])  # 9 m: one dash period
+
+    def centre_line(world):
+        texel = np.round((ahead - world.ground_origin_xy) / 0.1).astype(int)
+        return world.ground[texel[:, 1], texel[:, 0]] > 0.6  # paint, not asphalt
+
+    def nearest_lamp(world):
+        return np.min(np.linalg.norm(world.lights_xyz[:, :2] - start[:2, 3], axis=1))
+
+    worlds = [build_world(motion, seed) for seed in (2, 3, 4)]
+    dashes = [centre_line(w) for w in worlds]
+    assert all(d.any() and not d.all() for d in dashes)  # a dash and a gap in each 9 m
+    assert not np.array_equal(dashes[0], dashes[1]) and not np.array_equal(dashes[1], dashes[2])
+    lamps = [nearest_lamp(w) for w in worlds]
+    assert np.ptp(lamps) > 1.0
