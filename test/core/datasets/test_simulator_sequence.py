@@ -26,7 +26,7 @@ from brightvo_core.datasets.simulator.sequence import (
     T_BODY_CAM_RIGHT,
     TOPICS,
 )
-from brightvo_core.datasets.simulator.world import build_world
+from brightvo_core.datasets.simulator.world import build_world, GROUND_RES_M
 from brightvo_core.errors import DatasetError
 from brightvo_core.evaluation.trajectory import read_kitti, read_times
 from brightvo_core.types import CameraIntrinsics, ImageFrame, ImuSample
@@ -186,7 +186,7 @@ def test_streets_do_not_all_start_on_the_same_dash_and_lamp_post():
     ahead = start[:2, 3] + np.outer(np.arange(0.0, 9.0, 0.1), start[:2, 0])  # 9 m: one dash period
 
     def centre_line(world):
-        texel = np.round((ahead - world.ground_origin_xy) / 0.1).astype(int)
+        texel = np.round((ahead - world.ground_origin_xy) / GROUND_RES_M).astype(int)
         return world.ground[texel[:, 1], texel[:, 0]] > 0.6  # paint, not asphalt
 
     def nearest_lamp(world):
